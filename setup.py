@@ -1,0 +1,48 @@
+"""Packaging for sb3-skip: Skill Preferences (SkiP, CoRL 2021) on Stable-Baselines3."""
+
+import os
+
+from setuptools import find_packages, setup
+
+with open(os.path.join(os.path.dirname(__file__), "sb3_skip", "version.txt")) as f:
+    __version__ = f.read().strip()
+
+with open(os.path.join(os.path.dirname(__file__), "README.md"), encoding="utf-8") as f:
+    long_description = f.read()
+
+setup(
+    name="sb3_skip",
+    version=__version__,
+    description="Skill Preferences (SkiP): skills and rewards learned from human feedback, on Stable-Baselines3",
+    long_description=long_description,
+    long_description_content_type="text/markdown",
+    packages=[package for package in find_packages() if package.startswith("sb3_skip")],
+    package_data={"sb3_skip": ["version.txt", "py.typed"]},
+    python_requires=">=3.10",
+    install_requires=[
+        "stable-baselines3>=2.3,<3",
+        "sb3-contrib>=2.3,<3",
+        "gymnasium>=1.0,<2",
+        "gymnasium-robotics>=1.3,<2",
+        # mujoco 3.12+ breaks FrankaKitchen-v1 of gymnasium-robotics 1.4.2 (get_joint_qpos assertion).
+        "mujoco>=3.2,<3.12",
+        # A range, not a pin: CI installs the CPU build torch==2.13.0 first, which satisfies it.
+        "torch>=2.3",
+        "minari[hdf5]>=0.5,<0.6",
+        "numpy>=1.24",
+        "tqdm",
+        "rich",
+    ],
+    extras_require={
+        "test": [
+            "pytest>=7",
+            "pytest-timeout",
+        ],
+    },
+    entry_points={"console_scripts": ["sb3-skip=sb3_skip.cli.main:main"]},
+    license="MIT",
+    classifiers=[
+        "Programming Language :: Python :: 3",
+        "Topic :: Scientific/Engineering :: Artificial Intelligence",
+    ],
+)
