@@ -1,0 +1,25 @@
+"""Scripted experts that complete the seven kitchen subtasks and chain them into demonstrations."""
+
+from sb3_skip.experts.expert import (
+    HELD_OUT_SEQUENCES,
+    ScriptedExpert,
+    contains_sequence,
+    rollout_expert,
+    sample_subtask_sequence,
+)
+from sb3_skip.experts.ik import ArmController, ControllerGains
+from sb3_skip.experts.motion import ExpertStyle, MotionContext
+from sb3_skip.experts.recipes import RECIPES
+
+__all__ = [
+    "HELD_OUT_SEQUENCES",
+    "RECIPES",
+    "ArmController",
+    "ControllerGains",
+    "ExpertStyle",
+    "MotionContext",
+    "ScriptedExpert",
+    "contains_sequence",
+    "rollout_expert",
+    "sample_subtask_sequence",
+]

@@ -1,0 +1,146 @@
+"""Scripted kitchen experts: chain subtask recipes into (multi-modal) demonstrations."""
+
+from __future__ import annotations
+
+from typing import Iterator, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.kitchen import SUBTASKS, subtasks_done, validate_subtasks
+from sb3_skip.experts.motion import ExpertStyle, MotionContext
+from sb3_skip.experts.recipes import RECIPES
+
+#: Ordered subtask lists that demonstrations never perform whole by default (tasks mkb and kbc):
+#: as in D4RL, the evaluation sequences are never shown in one demonstration.
+HELD_OUT_SEQUENCES: tuple[tuple[str, ...], ...] = (
+    ("microwave", "kettle", "bottom burner"),
+    ("kettle", "bottom burner", "slide cabinet"),
+)
+
+
+def contains_sequence(subtasks: Sequence[str], sequence: Sequence[str]) -> bool:
+    """Whether ``sequence`` appears as consecutive elements of ``subtasks``."""
+    n = len(sequence)
+    return any(tuple(subtasks[i : i + n]) == tuple(sequence) for i in range(len(subtasks) - n + 1))
+
+
+def sample_subtask_sequence(
+    rng: np.random.Generator,
+    lengths: Sequence[int] = (3, 4),
+    held_out: Sequence[Sequence[str]] = HELD_OUT_SEQUENCES,
+) -> list[str]:
+    """Draw an ordered combination of distinct subtasks that contains no held-out sequence.
+
+    :param rng: random generator
+    :param lengths: allowed numbers of subtasks, drawn uniformly
+    :param held_out: consecutive sequences a demonstration must not perform
+    """
+    for _ in range(1000):
+        n = int(rng.choice(lengths))
+        seq = [SUBTASKS[i] for i in rng.permutation(len(SUBTASKS))[:n]]
+        if not any(contains_sequence(seq, h) for h in held_out):
+            return seq
+    raise RuntimeError("Could not draw a subtask sequence that avoids the held-out sequences.")
+
+
+class ScriptedExpert:
+    """A controller that performs an ordered list of subtasks in a kitchen env.
+
+    It reads the simulator state of ``env.unwrapped`` (FrankaKitchen-v1) at every step, so it
+    starts from wherever the arm and the objects are.
+
+    :param env: a kitchen env (any wrapper of FrankaKitchen-v1)
+    :param subtasks: the ordered subtasks to perform
+    :param rng: random generator for the style and the action noise
+    :param style: how the demonstration moves; ``None`` draws one at random, use
+        ``ExpertStyle()`` for the plain, unrandomised controller
+    :param action_noise: standard deviation of Gaussian noise added to every action
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        subtasks: Sequence[str],
+        rng: np.random.Generator,
+        style: ExpertStyle | None = None,
+        action_noise: float = 0.0,
+    ):
+        kitchen = env.unwrapped
+        self.subtasks = list(validate_subtasks(subtasks))
+        self.rng = rng
+        self.style = ExpertStyle.sample(rng) if style is None else style
+        self.action_noise = action_noise
+        self.ctx = MotionContext(kitchen.model, kitchen.data, kitchen.robot_env.dt, rng, self.style)
+        self.failed: str | None = None
+        self._actions = self._plan()
+
+    def _plan(self) -> Iterator[np.ndarray]:
+        for subtask in self.subtasks:
+            yield from self.ctx.maybe_pause()
+            done = yield from RECIPES[subtask](self.ctx)
+            if not done:
+                self.failed = subtask
+                return
+
+    def act(self) -> np.ndarray | None:
+        """The next action, or ``None`` once every subtask is performed (or one failed)."""
+        action = next(self._actions, None)
+        if action is None:
+            return None
+        if self.action_noise > 0:
+            action = action + self.rng.normal(0.0, self.action_noise, size=action.shape)
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def rollout_expert(
+    env: gym.Env,
+    subtasks: Sequence[str],
+    seed: int,
+    action_noise: float = 0.0,
+    style: ExpertStyle | None = None,
+    max_steps: int = 600,
+) -> EpisodeRecord:
+    """Run a scripted demonstration from the env's reset state and record it.
+
+    :param env: a :class:`~sb3_skip.envs.kitchen.KitchenTaskEnv` (its time limit, if any, is ignored)
+    :param subtasks: the ordered subtasks to perform
+    :param seed: seeds the reset, the style and the noise
+    :param action_noise: standard deviation of the action noise
+    :param style: ``None`` draws a random style from the seed
+    :param max_steps: the demonstration is cut after this many steps
+    :return: the episode; ``subtasks_completed`` lists what became done, in order
+    """
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise)
+    kitchen = env.unwrapped
+    done_before = set(subtasks_done(kitchen.data.qpos))
+    completed: list[str] = []
+    observations, actions, rewards = [obs], [], []
+    qpos, qvel = [kitchen.data.qpos.copy()], [kitchen.data.qvel.copy()]
+    for _ in range(max_steps):
+        action = expert.act()
+        if action is None:
+            break
+        obs, _, _, _, _ = env.step(action)
+        now = subtasks_done(kitchen.data.qpos)
+        new = [name for name in now if name not in done_before and name not in completed]
+        completed.extend(new)
+        observations.append(obs)
+        actions.append(action)
+        rewards.append(float(len(new)))
+        qpos.append(kitchen.data.qpos.copy())
+        qvel.append(kitchen.data.qvel.copy())
+    return EpisodeRecord(
+        observations=np.asarray(observations),
+        actions=np.asarray(actions, dtype=np.float32).reshape(-1, 9),
+        rewards=np.asarray(rewards, dtype=np.float64),
+        qpos=np.asarray(qpos),
+        qvel=np.asarray(qvel),
+        source="expert",
+        subtasks_attempted=list(subtasks),
+        subtasks_completed=completed,
+        seed=seed,
+    )
