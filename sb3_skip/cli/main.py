@@ -1,0 +1,122 @@
+"""``sb3-skip``: command line of the SkiP pipeline.
+
+Each subcommand is one ``_add_<name>(subparsers)`` function that declares its arguments and sets
+``func``, the function that runs it; add later phases (extract, train, evaluate, label, benchmark)
+the same way and list them in :data:`COMMANDS`. Library imports happen inside the run functions,
+so ``--help`` stays fast and one phase's dependencies do not load for another.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from sb3_skip import __version__
+
+#: Library errors caused by the user's input: printed as ``error: ...`` with exit code 2.
+USER_ERRORS = (ValueError, FileExistsError, FileNotFoundError)
+EXIT_USAGE = 2
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+# --------------------------------------------------------------------------------------------------
+# collect
+# --------------------------------------------------------------------------------------------------
+
+
+def _add_collect(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "collect",
+        help="record the noisy offline dataset (scripted experts + random actions) as a Minari dataset",
+        description="Record scripted expert and uniform random kitchen episodes and write them as a local "
+        "Minari dataset (load it with sb3_skip.data.dataset.load_offline_dataset or minari.load_dataset).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--expert", type=_non_negative_int, default=601, help="number of expert episodes")
+    parser.add_argument("--random", type=_non_negative_int, default=601, help="number of random-action episodes")
+    parser.add_argument(
+        "--out",
+        default="data/kitchen-noisy-v0",
+        help="output folder; its name is the Minari dataset id and must look like name-v0",
+    )
+    parser.add_argument("--workers", type=_positive_int, default=2, help="parallel collection processes")
+    parser.add_argument("--seed", type=int, default=0, help="base random seed")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
+    parser.set_defaults(func=_run_collect)
+
+
+def _run_collect(args: argparse.Namespace) -> int:
+    from sb3_skip.data.collect import collect_dataset
+    from sb3_skip.data.dataset import read_metadata
+
+    path = collect_dataset(
+        n_expert=args.expert,
+        n_random=args.random,
+        out=args.out,
+        workers=args.workers,
+        seed=args.seed,
+        overwrite=args.overwrite,
+    )
+    metadata = read_metadata(path)
+    counts = metadata.get("num_episodes_by_source", {})
+    by_source = ", ".join(f"{count} {source}" for source, count in counts.items())
+    print(f"wrote {path}: {metadata['total_episodes']} episodes ({by_source}), {metadata['total_steps']} steps")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
+# Entry point
+# --------------------------------------------------------------------------------------------------
+
+#: Functions that register one subcommand each, in the order ``--help`` lists them.
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect,)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``sb3-skip`` argument parser with every subcommand of :data:`COMMANDS`."""
+    parser = argparse.ArgumentParser(
+        prog="sb3-skip",
+        description="Skill Preferences (SkiP, CoRL 2021) on Stable-Baselines3: the Franka kitchen pipeline.",
+    )
+    parser.add_argument("--version", action="version", version=f"sb3-skip {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add_command in COMMANDS:
+        add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``sb3-skip``.
+
+    :param argv: arguments without the program name; ``sys.argv[1:]`` when None
+    :return: the exit code (0 on success, 2 on a usage or input error)
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return args.func(args)
+    except USER_ERRORS as error:
+        # The message says what is wrong and what to do; a traceback would only bury it.
+        print(f"error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
