@@ -317,11 +317,17 @@ def _create_minari_dataset(dataset_id: str, buffers: list[EpisodeBuffer], descri
 
 def _move_into_place(finished: Path, out: Path, trash: Path, overwrite: bool) -> None:
     """Rename the finished dataset folder to ``out`` (an old ``out`` first goes to ``trash``)."""
-    if out.exists() or out.is_symlink():
+    replacing = out.exists() or out.is_symlink()
+    if replacing:
         if not overwrite:
             raise FileExistsError(f"{out} already exists (created while writing); pass --overwrite to replace it.")
         os.replace(out, trash)
-    os.replace(finished, out)
+    try:
+        os.replace(finished, out)
+    except BaseException:
+        if replacing:  # put the old dataset back rather than lose it with the staging folder
+            os.replace(trash, out)
+        raise
 
 
 def write_dataset(
@@ -334,8 +340,9 @@ def write_dataset(
 ) -> Path:
     """Write episodes as a local Minari dataset in the folder ``out`` (layout: see the module doc).
 
-    The dataset is written into a temporary folder next to ``out`` and renamed into place once
-    complete, so an interrupted write never leaves a partial dataset at ``out``. This sets
+    The dataset is written into a hidden temporary folder next to ``out`` (``.<name>.*.partial``,
+    removed afterwards) and renamed into place once complete, so an interrupted write never leaves
+    a partial dataset at ``out``; only a hard kill can leave the hidden folder behind. This sets
     ``MINARI_DATASETS_PATH`` for the duration of the write (not thread-safe).
 
     :param records: the episodes, in the order they will be stored
@@ -444,9 +451,10 @@ def _kitchen_observation_key(dataset: minari.MinariDataset) -> str | None:
         and action_space.shape == (ACTION_DIM,)
     ):
         raise ValueError(
-            f"Dataset {dataset.id!r} is not a kitchen dataset: expected the kitchen's {OBS_DIM}-dim observation "
-            f"(or a Dict with a {OBS_DIM}-dim {FOREIGN_OBSERVATION_KEY!r}) / {ACTION_DIM}-dim action, got "
-            f"observation space {dataset.observation_space} and action space {action_space}. "
+            f"Dataset {dataset.id!r} is not a kitchen dataset: expected the kitchen's {OBS_DIM}-dim observation / "
+            f"{ACTION_DIM}-dim action (the observation a Box, or a Dict with a {OBS_DIM}-dim "
+            f"{FOREIGN_OBSERVATION_KEY!r}), got observation space {dataset.observation_space} and action space "
+            f"{action_space}. "
             "Use a FrankaKitchen-v1 dataset (written by `sb3-skip collect`, or D4RL/kitchen/*-v2)."
         )
     return key
