@@ -264,3 +264,11 @@ def test_failed_final_rename_restores_the_old_dataset(tmp_path, records, monkeyp
     monkeypatch.undo()
     _assert_matches(load_offline_dataset(out).episodes, records)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny-v0"]
+
+
+def test_extra_metadata_may_not_replace_recorded_keys(tmp_path, records):
+    with pytest.raises(ValueError, match="total_episodes"):
+        write_dataset(records, tmp_path / "tiny-v0", extra_metadata={"total_episodes": 1})
+    with pytest.raises(ValueError, match="JSON"):
+        write_dataset(records, tmp_path / "tiny-v0", extra_metadata={"when": object()})
+    assert not any(tmp_path.iterdir())

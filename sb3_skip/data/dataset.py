@@ -75,7 +75,7 @@ _ACTION_SPACE = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float64)
 # Minari's dataset id grammar without a namespace: the folder name is the id.
 _DATASET_ID_RE = re.compile(r"[-_\w]+-v\d+")
 _METADATA_FILE = "metadata.json"
-# Keys write_dataset owns; extra_metadata may not replace them (nor Minari's fixed keys).
+# Keys write_dataset or Minari own; extra_metadata may not replace them.
 _RESERVED_KEYS = {
     "sb3_skip_format",
     "sb3_skip_version",
@@ -86,11 +86,19 @@ _RESERVED_KEYS = {
     "observation_space",
     "action_space",
     "env_spec",
+    "eval_env_spec",
     "data_format",
     "jpeg_encoding",
     "minari_version",
     "total_episodes",
     "total_steps",
+    "dataset_size",
+    "description",
+    "algorithm_name",
+    "author",
+    "author_email",
+    "code_permalink",
+    "combined_datasets",
 }
 
 
