@@ -9,10 +9,15 @@ so ``--help`` stays fast and one phase's dependencies do not load for another.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 
-from sb3_skip import __version__
+# Headless rendering unless the user chose a backend; it must be set before mujoco is imported
+# (importing sb3_skip imports it).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from sb3_skip import __version__  # noqa: E402
 
 #: Library errors caused by the user's input: printed as ``error: ...`` with exit code 2.
 USER_ERRORS = (ValueError, FileExistsError, FileNotFoundError)
