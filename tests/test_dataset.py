@@ -38,6 +38,12 @@ def _record(rng: np.random.Generator, steps: int, source: str, attempted, comple
     )
 
 
+@pytest.fixture(autouse=True)
+def minari_root(tmp_path_factory, monkeypatch):
+    """Keep Minari's dataset root out of the home folder (looking an id up creates it)."""
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path_factory.mktemp("minari-root")))
+
+
 @pytest.fixture
 def records() -> list[EpisodeRecord]:
     rng = np.random.default_rng(0)
