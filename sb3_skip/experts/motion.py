@@ -141,10 +141,15 @@ class MotionContext:
             yield from self.hold(int(self.rng.integers(1, self.style.max_pause + 1)), grip)
         return True
 
-    def maybe_via(self, rot: np.ndarray) -> Actions:
-        """Pass through a random point in front of the counters with the style's probability."""
+    def approach(self, pre: np.ndarray, rot: np.ndarray, grip: float, tol: float = 0.015) -> Actions:
+        """Go to a pre-grasp pose, with the style's probability first through a random staging point.
+
+        The staging point lies in front of the pre-grasp pose at about its height, so the arm
+        keeps a posture like the demonstrations' (far-away via points twist it into joint limits).
+        """
         if self.rng.random() < self.style.via_prob:
-            via = np.array([self.rng.uniform(-0.55, -0.1), self.rng.uniform(0.3, 0.45), self.rng.uniform(1.95, 2.3)])
-            grip = OPEN if self.data.qpos[7] > 0.02 else CLOSE
-            yield from self.move(via, rot, grip, tol=0.04, rot_tol=0.3, timeout=25)
-        return True
+            stage = pre + np.array([self.rng.uniform(-0.08, 0.08), self.rng.uniform(-0.15, -0.05), self.rng.uniform(-0.05, 0.08)])
+            yield from self.move(stage, rot, grip, tol=0.04, rot_tol=0.3, timeout=25)
+        # The offset varies the path; the final alignment is exact, as contact moves need it.
+        yield from self.move(pre + self.offset(), rot, grip, tol=0.03, rot_tol=0.2)
+        return (yield from self.move(pre, rot, grip, tol=tol, rot_tol=0.08))

@@ -25,21 +25,20 @@ def _grip_state(ctx: MotionContext) -> float:
     return OPEN if ctx.data.qpos[7] > 0.02 else CLOSE
 
 
-def retreat(ctx: MotionContext, rot: np.ndarray, max_y: float = SAFE_Y) -> Actions:
+def retreat(ctx: MotionContext, max_y: float = SAFE_Y) -> Actions:
     """Back away from the furniture (toward the robot) before travelling to the next object."""
     pos = ctx.arm.position
     if pos[1] > max_y:
         target = np.array([pos[0], max_y, max(pos[2], 1.75)])
         yield from ctx.move(target, ctx.arm.rotation, _grip_state(ctx), tol=0.03, rot_tol=0.5, timeout=20)
-    yield from ctx.maybe_via(rot)
     return True
 
 
 def light_switch(ctx: MotionContext) -> Actions:
     """Push the light switch lever toward -x with the closed gripper."""
-    yield from retreat(ctx, FRONT)
+    yield from retreat(ctx)
     tip = ctx.site("light_site")
-    yield from ctx.move(tip + np.array([0.07, -0.2, 0.0]) + ctx.offset(), FRONT, CLOSE, tol=0.025, rot_tol=0.2)
+    yield from ctx.approach(tip + np.array([0.07, -0.2, 0.0]), FRONT, CLOSE, tol=0.025)
     yield from ctx.move(tip + np.array([0.07, -0.06, 0.0]) + ctx.offset(contact=True), FRONT, CLOSE, tol=0.01)
     start = tip + np.array([0.06, -0.01, 0.0]) + ctx.offset(contact=True)
     start[1] = min(start[1], 0.62)
@@ -51,9 +50,9 @@ def light_switch(ctx: MotionContext) -> Actions:
 
 def slide_cabinet(ctx: MotionContext) -> Actions:
     """Push the sliding cabinet door open toward +x with the closed gripper."""
-    yield from retreat(ctx, FRONT)
+    yield from retreat(ctx)
     handle = ctx.site("slide_site")
-    yield from ctx.move(handle + np.array([-0.07, -0.15, 0.0]) + ctx.offset(), FRONT, CLOSE, tol=0.025, rot_tol=0.2)
+    yield from ctx.approach(handle + np.array([-0.07, -0.15, 0.0]), FRONT, CLOSE, tol=0.025)
     start = handle + np.array([-0.07, 0.0, 0.0]) + ctx.offset(contact=True)
     yield from ctx.move(start, FRONT, CLOSE, speed=0.03, tol=0.01)
     yield from ctx.move(start + np.array([0.25, 0.0, 0.0]), FRONT, CLOSE, speed=0.03, tol=0.015, timeout=25)
@@ -62,19 +61,24 @@ def slide_cabinet(ctx: MotionContext) -> Actions:
 
 
 def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float) -> Actions:
-    """Grasp a knob's vertical bar and turn it about world +y."""
-    yield from retreat(ctx, FRONT)
+    """Grasp a knob's vertical bar and turn it about world +y; grasp again if the turn fell short."""
+    yield from retreat(ctx)
     approach = np.array([0.0, np.cos(tilt), -np.sin(tilt)])
     grasp_rot = frame(approach, np.array([1.0, 0.0, 0.0]))
     knob = ctx.site(site)
-    yield from ctx.move(knob - 0.12 * approach + ctx.offset(), grasp_rot, OPEN, tol=0.015, rot_tol=0.1)
-    yield from ctx.move(knob - 0.02 * approach + ctx.offset(contact=True), grasp_rot, OPEN, speed=0.02, tol=0.006)
-    yield from ctx.hold(3, CLOSE)
-    grasp = ctx.arm.position
-    turned = rot_axis(np.array([0.0, 1.0, 0.0]), 1.3) @ grasp_rot
-    yield from ctx.hold(15, CLOSE, pos=grasp, rot=turned)
-    yield from ctx.hold(2, OPEN, pos=grasp, rot=turned)
-    yield from ctx.move(grasp - 0.12 * approach, turned, OPEN, tol=0.03, rot_tol=0.5, timeout=10)
+    yield from ctx.approach(knob - 0.12 * approach, grasp_rot, OPEN)
+    for _ in range(3):
+        # The bar stops the fingers short of the target: the move ends by its timeout.
+        yield from ctx.move(knob - 0.02 * approach, grasp_rot, OPEN, speed=0.02, tol=0.006, timeout=20)
+        yield from ctx.hold(3, CLOSE)
+        grasp = ctx.arm.position
+        turned = rot_axis(np.array([0.0, 1.0, 0.0]), 1.3) @ grasp_rot
+        yield from ctx.hold(15, CLOSE, pos=grasp, rot=turned)
+        yield from ctx.hold(2, OPEN, pos=grasp, rot=turned)
+        yield from ctx.move(grasp - 0.12 * approach, turned, OPEN, tol=0.03, rot_tol=0.5, timeout=10)
+        if ctx.done(subtask):
+            break
+        yield from ctx.move(knob - 0.12 * approach, grasp_rot, OPEN, tol=0.008, timeout=30)
     return ctx.done(subtask)
 
 
@@ -85,7 +89,7 @@ def bottom_burner(ctx: MotionContext) -> Actions:
 
 def top_burner(ctx: MotionContext) -> Actions:
     """Turn the top-left burner knob (knob 4)."""
-    return (yield from _burner(ctx, "top burner", "knob4_site", tilt=0.3))
+    return (yield from _burner(ctx, "top burner", "knob4_site", tilt=0.1))
 
 
 def _door(
@@ -110,9 +114,9 @@ def _door(
     def approach() -> np.ndarray:
         return grasp_rot()[:, 2]
 
-    yield from retreat(ctx, grasp_rot())
+    yield from retreat(ctx)
     handle = ctx.site(handle_site)
-    yield from ctx.move(handle - 0.12 * approach() + ctx.offset(), grasp_rot(), OPEN, tol=0.015, rot_tol=0.1)
+    yield from ctx.approach(handle - 0.12 * approach(), grasp_rot(), OPEN)
     hinge = ctx.body(hinge_body)
     for _ in range(max_strokes):
         if ctx.joint(subtask)[-1] * np.sign(stroke) >= abs(target_angle):
@@ -168,9 +172,9 @@ def kettle(ctx: MotionContext) -> Actions:
     tilt = 0.6
     approach = np.array([0.0, np.sin(tilt), -np.cos(tilt)])
     grasp_rot = frame(approach, np.array([0.0, 1.0, 0.0]))
-    yield from retreat(ctx, grasp_rot)
+    yield from retreat(ctx)
     handle = ctx.site("kettle_site")
-    yield from ctx.move(handle - 0.12 * approach + ctx.offset(), grasp_rot, OPEN, tol=0.015, rot_tol=0.1)
+    yield from ctx.approach(handle - 0.12 * approach, grasp_rot, OPEN)
     yield from ctx.move(handle + ctx.offset(contact=True), grasp_rot, OPEN, speed=0.02, tol=0.006)
     yield from ctx.hold(3, CLOSE)
     handle = ctx.site("kettle_site")
