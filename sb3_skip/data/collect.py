@@ -27,7 +27,7 @@ RANDOM_EPISODE_STEPS = 200
 #: Attempts per demonstration before giving up (only completed demonstrations are kept).
 MAX_DEMO_ATTEMPTS = 8
 #: A demonstration is cut after this many steps per subtask.
-DEMO_STEPS_PER_SUBTASK = 220
+DEMO_STEPS_PER_SUBTASK = 350
 
 _ENV: KitchenTaskEnv | None = None
 

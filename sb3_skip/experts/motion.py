@@ -141,14 +141,23 @@ class MotionContext:
             yield from self.hold(int(self.rng.integers(1, self.style.max_pause + 1)), grip)
         return True
 
-    def approach(self, pre: np.ndarray, rot: np.ndarray, grip: float, tol: float = 0.015) -> Actions:
+    def approach(
+        self,
+        pre: np.ndarray,
+        rot: np.ndarray,
+        grip: float,
+        tol: float = 0.015,
+        stage_low: tuple[float, float, float] = (-0.08, -0.15, -0.05),
+        stage_high: tuple[float, float, float] = (0.08, -0.05, 0.08),
+    ) -> Actions:
         """Go to a pre-grasp pose, with the style's probability first through a random staging point.
 
         The staging point lies in front of the pre-grasp pose at about its height, so the arm
         keeps a posture like the demonstrations' (far-away via points twist it into joint limits).
+        ``stage_low`` / ``stage_high`` bound the staging offset from ``pre`` (m).
         """
         if self.rng.random() < self.style.via_prob:
-            stage = pre + np.array([self.rng.uniform(-0.08, 0.08), self.rng.uniform(-0.15, -0.05), self.rng.uniform(-0.05, 0.08)])
+            stage = pre + self.rng.uniform(stage_low, stage_high)
             yield from self.move(stage, rot, grip, tol=0.04, rot_tol=0.3, timeout=25)
         # The offset varies the path; the final alignment is exact, as contact moves need it.
         yield from self.move(pre + self.offset(), rot, grip, tol=0.03, rot_tol=0.2)

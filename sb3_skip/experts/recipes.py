@@ -145,7 +145,7 @@ def microwave(ctx: MotionContext) -> Actions:
             "microdoorroot",
             door_yaw=lambda: 0.3 + float(ctx.joint("microwave")[0]),
             stroke=-0.13,
-            target_angle=-0.58,
+            target_angle=-0.52,
             max_strokes=8,
         )
     )
@@ -160,8 +160,8 @@ def hinge_cabinet(ctx: MotionContext) -> Actions:
             "hinge_site2",
             "hingerightdoor",
             door_yaw=lambda: float(ctx.joint("hinge cabinet")[1]),
-            stroke=0.15,
-            target_angle=1.3,
+            stroke=0.18,
+            target_angle=1.22,
             max_strokes=12,
         )
     )
@@ -174,7 +174,8 @@ def kettle(ctx: MotionContext) -> Actions:
     grasp_rot = frame(approach, np.array([0.0, 1.0, 0.0]))
     yield from retreat(ctx)
     handle = ctx.site("kettle_site")
-    yield from ctx.approach(handle - 0.12 * approach, grasp_rot, OPEN)
+    # Stage only above the handle: a staging point beside the kettle knocks it over.
+    yield from ctx.approach(handle - 0.12 * approach, grasp_rot, OPEN, tol=0.008, stage_low=(-0.06, -0.1, 0.03), stage_high=(0.06, 0.0, 0.1))
     yield from ctx.move(handle + ctx.offset(contact=True), grasp_rot, OPEN, speed=0.02, tol=0.006)
     yield from ctx.hold(3, CLOSE)
     handle = ctx.site("kettle_site")

@@ -1,0 +1,78 @@
+"""Scripted-expert success rates: each single subtask and random 4-subtask demonstrations.
+
+Usage: python benchmarks/bench_experts.py [--seeds 50] [--noise 0.1] [--workers 2] [--out FILE.json]
+
+Every run starts from the kitchen's reset state with a random style (waypoint offsets, speeds,
+pauses, staging points) and Gaussian action noise of the given sigma; a run succeeds when all of
+its subtasks are completed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
+from sb3_skip.data.collect import DEMO_STEPS_PER_SUBTASK  # noqa: E402
+from sb3_skip.experts import rollout_expert, sample_subtask_sequence  # noqa: E402
+
+_ENV = None
+
+
+def run(job: tuple[str, int, float]) -> dict:
+    global _ENV
+    kind, seed, noise = job
+    if _ENV is None:
+        _ENV = KitchenTaskEnv(SUBTASKS)
+    if kind == "chain4":
+        subtasks = sample_subtask_sequence(np.random.default_rng(10_000 + seed), lengths=(4,))
+    else:
+        subtasks = [kind]
+    record = rollout_expert(_ENV, subtasks, seed, action_noise=noise, max_steps=DEMO_STEPS_PER_SUBTASK * len(subtasks))
+    return {
+        "kind": kind,
+        "seed": seed,
+        "subtasks": subtasks,
+        "success": all(name in record.subtasks_completed for name in subtasks),
+        "steps": len(record),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, default=50)
+    parser.add_argument("--noise", type=float, default=0.1)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default=None, help="write the per-run results as JSON")
+    args = parser.parse_args()
+    jobs = [(kind, seed, args.noise) for kind in (*SUBTASKS, "chain4") for seed in range(args.seeds)]
+    start = time.perf_counter()
+    with mp.get_context("fork").Pool(args.workers) as pool:
+        results = pool.map(run, jobs, chunksize=1)
+    elapsed = time.perf_counter() - start
+    print(f"scripted experts, {args.seeds} seeds each, action noise sigma {args.noise}, {elapsed:.0f} s")
+    print(f"{'demonstration':<30} {'success':>9} {'rate':>6} {'median steps':>13}")
+    summary = {}
+    for kind in (*SUBTASKS, "chain4"):
+        rows = [r for r in results if r["kind"] == kind]
+        wins = sum(r["success"] for r in rows)
+        label = "random 4-subtask sequence" if kind == "chain4" else kind
+        summary[kind] = {"success": wins, "runs": len(rows), "median_steps": float(np.median([r["steps"] for r in rows]))}
+        print(f"{label:<30} {wins:>4}/{len(rows):<4} {wins / len(rows):>6.0%} {summary[kind]['median_steps']:>13.0f}")
+    failed = [(r["kind"], r["seed"], r["subtasks"]) for r in results if not r["success"]]
+    if failed:
+        print("failed runs:", failed)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"args": vars(args), "summary": summary, "runs": results}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

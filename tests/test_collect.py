@@ -1,0 +1,67 @@
+"""Collection: parallel workers, random episodes from expert states, the written dataset reloads."""
+
+import minari
+import numpy as np
+import pytest
+
+from sb3_skip.data import collect
+from sb3_skip.data.collect import collect_dataset, collect_episodes, random_episode
+from sb3_skip.data.dataset import load_offline_dataset
+from sb3_skip.envs.kitchen import subtasks_done
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+@pytest.fixture(autouse=True)
+def short_random_episodes(monkeypatch):
+    monkeypatch.setattr(collect, "RANDOM_EPISODE_STEPS", 30)
+    # Only 3-subtask demos keep the test short.
+    original = collect.expert_episode
+    monkeypatch.setattr(collect, "expert_episode", lambda seed, index: original(seed, index, lengths=(3,)))
+
+
+def test_random_episode_starts_from_the_given_state():
+    start = np.zeros(30)
+    start[:9] = [0.1, -1.6, 1.8, -2.4, 0.3, 0.7, 1.6, 0.04, 0.04]
+    start[22] = -0.7  # microwave open
+    start[23:30] = [-0.269, 0.35, 1.62, 1.0, 0.0, 0.0, 0.0]
+    record = random_episode(seed=0, index=0, start_qpos=start, steps=25)
+    np.testing.assert_allclose(record.qpos[0], start)
+    np.testing.assert_allclose(record.qvel[0], 0.0)
+    assert record.source == "random" and len(record) == 25
+    assert "microwave" in subtasks_done(record.qpos[0])
+    assert np.abs(record.actions).max() <= 1.0 and record.actions.std() > 0.4
+
+
+def test_collection_is_independent_of_the_worker_count():
+    one = collect_episodes(n_expert=2, n_random=2, workers=1, seed=7, progress=False)
+    two = collect_episodes(n_expert=2, n_random=2, workers=2, seed=7, progress=False)
+    assert [r.source for r in two] == ["expert", "expert", "random", "random"]
+    for a, b in zip(one, two):
+        np.testing.assert_array_equal(a.actions, b.actions)
+        assert a.subtasks_completed == b.subtasks_completed
+    for record in two[:2]:
+        assert record.subtasks_completed == record.subtasks_attempted and len(record.subtasks_attempted) == 3
+    # Random episodes start at a state of some expert demonstration.
+    expert_states = np.concatenate([r.qpos for r in two[:2]])
+    for record in two[2:]:
+        assert np.min(np.abs(expert_states - record.qpos[0]).max(axis=1)) < 1e-12
+
+
+def test_collect_dataset_writes_a_minari_dataset(tmp_path, monkeypatch):
+    out = tmp_path / "tiny-noisy-v0"
+    collect_dataset(n_expert=2, n_random=2, out=out, workers=2, seed=1, progress=False)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    dataset = minari.load_dataset("tiny-noisy-v0")
+    assert dataset.total_episodes == 4
+    loaded = load_offline_dataset(out)
+    assert loaded.counts_by_source() == {"expert": 2, "random": 2}
+    experts = loaded.select("expert")
+    assert all(e.subtasks_completed == e.subtasks_attempted for e in experts)
+    with pytest.raises(FileExistsError, match="overwrite"):
+        collect_dataset(n_expert=1, n_random=0, out=out, progress=False)
+
+
+def test_bad_collection_arguments():
+    with pytest.raises(ValueError, match="at least one expert"):
+        collect_episodes(n_expert=0, n_random=3, progress=False)

@@ -1,0 +1,80 @@
+"""Scripted experts: each recipe completes its subtask, chains continue from where the arm is."""
+
+import numpy as np
+import pytest
+
+from sb3_skip.envs import SUBTASKS, KitchenTaskEnv
+from sb3_skip.experts import (
+    HELD_OUT_SEQUENCES,
+    ExpertStyle,
+    contains_sequence,
+    rollout_expert,
+    sample_subtask_sequence,
+)
+from sb3_skip.experts.ik import ArmController, frame, rotation_error
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = KitchenTaskEnv(SUBTASKS)
+    yield env
+    env.close()
+
+
+def test_rotation_error_is_the_axis_angle_between_frames():
+    a = frame(np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+    angle = 0.4
+    c, s = np.cos(angle), np.sin(angle)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    np.testing.assert_allclose(rotation_error(rz @ a, a), [0, 0, angle], atol=1e-9)
+    np.testing.assert_allclose(rotation_error(a, a), 0.0, atol=1e-9)
+
+
+def test_controller_reaches_a_cartesian_target(env):
+    env.reset(seed=0)
+    kitchen = env.unwrapped
+    arm = ArmController(kitchen.model, kitchen.data, kitchen.robot_env.dt)
+    target, rot = arm.position + np.array([-0.1, 0.15, -0.05]), arm.rotation
+    for _ in range(40):
+        env.step(arm.action(target, rot, grip=1.0))
+    assert np.linalg.norm(arm.position - target) < 0.01
+
+
+@pytest.mark.parametrize("subtask", ["light switch", "slide cabinet", "microwave"])
+def test_recipe_completes_its_subtask_with_noise(env, subtask):
+    record = rollout_expert(env, [subtask], seed=3, action_noise=0.1)
+    assert record.subtasks_completed == [subtask]
+    assert record.rewards.sum() == 1
+    assert np.abs(record.actions).max() <= 1.0
+
+
+def test_chained_demonstration_completes_in_order(env):
+    subtasks = ["light switch", "kettle", "top burner"]
+    record = rollout_expert(env, subtasks, seed=1, action_noise=0.05)
+    assert record.subtasks_completed == subtasks
+    assert record.source == "expert" and record.subtasks_attempted == subtasks
+    assert len(record.observations) == len(record.actions) + 1 == len(record.qpos)
+
+
+def test_styles_make_demonstrations_differ(env):
+    plain = rollout_expert(env, ["slide cabinet"], seed=0, style=ExpertStyle())
+    styled = rollout_expert(env, ["slide cabinet"], seed=5)
+    assert "slide cabinet" in plain.subtasks_completed and "slide cabinet" in styled.subtasks_completed
+    n = min(len(plain), len(styled))
+    assert np.abs(plain.actions[:n] - styled.actions[:n]).mean() > 0.05
+
+
+def test_sampled_sequences_avoid_the_evaluation_sequences():
+    rng = np.random.default_rng(0)
+    sequences = [sample_subtask_sequence(rng) for _ in range(2000)]
+    assert {len(s) for s in sequences} == {3, 4}
+    assert all(len(set(s)) == len(s) and set(s) <= set(SUBTASKS) for s in sequences)
+    assert not any(contains_sequence(s, held) for s in sequences for held in HELD_OUT_SEQUENCES)
+    # Multi-modal: many distinct orders, every subtask first sometimes.
+    assert len({tuple(s) for s in sequences}) > 300
+    assert {s[0] for s in sequences} == set(SUBTASKS)
+
+
+def test_contains_sequence():
+    assert contains_sequence(["a", "m", "k", "b"], ["m", "k", "b"])
+    assert not contains_sequence(["m", "a", "k", "b"], ["m", "k", "b"])
