@@ -158,6 +158,20 @@ class ArmController:
             active &= ~blocked
         return dq
 
+    def joint_action(self, target_q: np.ndarray, grip: float, max_step: float = 0.1) -> np.ndarray:
+        """The action that moves the arm joints straight toward a posture (at most ``max_step`` rad)."""
+        dq = np.clip(np.asarray(target_q) - self.data.qpos[:ARM_DOF], -max_step, max_step)
+        return self._to_action(dq, grip)
+
+    def _to_action(self, dq: np.ndarray, grip: float) -> np.ndarray:
+        # The servo covers only part of the commanded step per env step, and holds against
+        # gravity only if the target leads the joint by bias / kp.
+        command = dq / self.SERVO_EFFICIENCY + self.data.qfrc_bias[:ARM_DOF] / self.kp
+        action = np.empty(9)
+        action[:ARM_DOF] = command / (2.0 * self.dt)
+        action[ARM_DOF:] = grip
+        return np.clip(action, -1.0, 1.0)
+
     def action(self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, max_lin_step: float | None = None) -> np.ndarray:
         """The 9-dim action that moves the end effector toward a pose with a finger command.
 
@@ -166,11 +180,4 @@ class ArmController:
         :param grip: +1 opens the fingers, -1 closes them
         :param max_lin_step: cap on the Cartesian step for this step (m)
         """
-        dq = self.joint_step(self.twist_to(target_pos, target_rot, max_lin_step))
-        # The servo covers only part of the commanded step per env step, and holds against
-        # gravity only if the target leads the joint by bias / kp.
-        command = dq / self.SERVO_EFFICIENCY + self.data.qfrc_bias[:ARM_DOF] / self.kp
-        action = np.empty(9)
-        action[:ARM_DOF] = command / (2.0 * self.dt)
-        action[ARM_DOF:] = grip
-        return np.clip(action, -1.0, 1.0)
+        return self._to_action(self.joint_step(self.twist_to(target_pos, target_rot, max_lin_step)), grip)

@@ -124,6 +124,14 @@ class MotionContext:
             yield self.arm.action(p, r, grip, cap)
         return False
 
+    def go_to_posture(self, posture: np.ndarray, grip: float, tol: float = 0.05, timeout: int = 30) -> Actions:
+        """Move the arm joints straight to a posture (joint space, no IK)."""
+        for _ in range(timeout):
+            if np.max(np.abs(self.data.qpos[:7] - posture)) < tol:
+                return True
+            yield self.arm.joint_action(posture, grip, max_step=0.1 * self.style.speed_scale)
+        return False
+
     def hold(self, steps: int, grip: float, pos: Target | None = None, rot: Target | None = None) -> Actions:
         """Hold a pose (the current one by default) for a number of steps with a finger command."""
         pos = self.arm.position if pos is None else pos

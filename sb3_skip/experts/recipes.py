@@ -19,6 +19,8 @@ from sb3_skip.experts.motion import Actions, MotionContext
 FRONT = frame(np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
 #: The end effector stays at or below this y in front of the hood / wall (m).
 SAFE_Y = 0.42
+#: Before a subtask the arm returns to its rest posture if any joint is further from it (rad).
+HOME_TOLERANCE = 0.4
 
 
 def _grip_state(ctx: MotionContext) -> float:
@@ -31,6 +33,11 @@ def retreat(ctx: MotionContext, max_y: float = SAFE_Y) -> Actions:
     if pos[1] > max_y:
         target = np.array([pos[0], max_y, max(pos[2], 1.75)])
         yield from ctx.move(target, ctx.arm.rotation, _grip_state(ctx), tol=0.03, rot_tol=0.5, timeout=20)
+    # Redundant IK keeps whatever arm posture the last subtask ended in; from a twisted one the
+    # next approach can stall at joint limits, so return to the rest posture first.
+    rest = ctx.arm.REST_POSTURE
+    if np.max(np.abs(ctx.data.qpos[:7] - rest)) > HOME_TOLERANCE:
+        yield from ctx.go_to_posture(rest, _grip_state(ctx))
     return True
 
 
