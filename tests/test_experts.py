@@ -5,6 +5,7 @@ import pytest
 
 from sb3_skip.envs import SUBTASKS, KitchenTaskEnv
 from sb3_skip.experts import (
+    BLOCKED_ORDERS,
     HELD_OUT_SEQUENCES,
     ExpertStyle,
     contains_sequence,
@@ -70,6 +71,8 @@ def test_sampled_sequences_avoid_the_evaluation_sequences():
     assert {len(s) for s in sequences} == {3, 4}
     assert all(len(set(s)) == len(s) and set(s) <= set(SUBTASKS) for s in sequences)
     assert not any(contains_sequence(s, held) for s in sequences for held in HELD_OUT_SEQUENCES)
+    for a, b in BLOCKED_ORDERS:
+        assert not any(a in s and b in s and s.index(a) < s.index(b) for s in sequences)
     # Multi-modal: many distinct orders, every subtask first sometimes.
     assert len({tuple(s) for s in sequences}) > 300
     assert {s[0] for s in sequences} == set(SUBTASKS)

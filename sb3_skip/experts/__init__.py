@@ -1,6 +1,7 @@
 """Scripted experts that complete the seven kitchen subtasks and chain them into demonstrations."""
 
 from sb3_skip.experts.expert import (
+    BLOCKED_ORDERS,
     HELD_OUT_SEQUENCES,
     ScriptedExpert,
     contains_sequence,
@@ -12,6 +13,7 @@ from sb3_skip.experts.motion import ExpertStyle, MotionContext
 from sb3_skip.experts.recipes import RECIPES
 
 __all__ = [
+    "BLOCKED_ORDERS",
     "HELD_OUT_SEQUENCES",
     "RECIPES",
     "ArmController",

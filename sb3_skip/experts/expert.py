@@ -19,6 +19,10 @@ HELD_OUT_SEQUENCES: tuple[tuple[str, ...], ...] = (
     ("kettle", "bottom burner", "slide cabinet"),
 )
 
+#: Pairs (a, b) that a demonstration never performs in the order a before b: the opened right door
+#: of the hinged cabinet swings in front of the sliding door's handle.
+BLOCKED_ORDERS: tuple[tuple[str, str], ...] = (("hinge cabinet", "slide cabinet"),)
+
 
 def contains_sequence(subtasks: Sequence[str], sequence: Sequence[str]) -> bool:
     """Whether ``sequence`` appears as consecutive elements of ``subtasks``."""
@@ -33,6 +37,8 @@ def sample_subtask_sequence(
 ) -> list[str]:
     """Draw an ordered combination of distinct subtasks that contains no held-out sequence.
 
+    Orders in :data:`BLOCKED_ORDERS` (physically obstructed) are never drawn.
+
     :param rng: random generator
     :param lengths: allowed numbers of subtasks, drawn uniformly
     :param held_out: consecutive sequences a demonstration must not perform
@@ -40,7 +46,8 @@ def sample_subtask_sequence(
     for _ in range(1000):
         n = int(rng.choice(lengths))
         seq = [SUBTASKS[i] for i in rng.permutation(len(SUBTASKS))[:n]]
-        if not any(contains_sequence(seq, h) for h in held_out):
+        blocked = any(a in seq and b in seq and seq.index(a) < seq.index(b) for a, b in BLOCKED_ORDERS)
+        if not blocked and not any(contains_sequence(seq, h) for h in held_out):
             return seq
     raise RuntimeError("Could not draw a subtask sequence that avoids the held-out sequences.")
 

@@ -183,8 +183,15 @@ def kettle(ctx: MotionContext) -> Actions:
     handle = ctx.site("kettle_site")
     # Stage only above the handle: a staging point beside the kettle knocks it over.
     yield from ctx.approach(handle - 0.12 * approach, grasp_rot, OPEN, tol=0.008, stage_low=(-0.06, -0.1, 0.03), stage_high=(0.06, 0.0, 0.1))
-    yield from ctx.move(handle + ctx.offset(contact=True), grasp_rot, OPEN, speed=0.02, tol=0.006)
-    yield from ctx.hold(3, CLOSE)
+    for _ in range(3):
+        # The handle leaves about 7 mm per finger: descend slowly, and if the fingers close on
+        # nothing (or the descent stalled on the handle), go back up and try again.
+        yield from ctx.move(lambda: ctx.site("kettle_site"), grasp_rot, OPEN, speed=0.015, tol=0.006, timeout=25)
+        yield from ctx.hold(3, CLOSE)
+        if ctx.data.qpos[7] > 0.004 and np.linalg.norm(ctx.arm.position - ctx.site("kettle_site")) < 0.02:
+            break
+        yield from ctx.hold(2, OPEN)
+        yield from ctx.move(lambda: ctx.site("kettle_site") - 0.12 * approach, grasp_rot, OPEN, tol=0.008, timeout=25)
     handle = ctx.site("kettle_site")
     lift = np.array([0.0, 0.0, 0.07])
     yield from ctx.move(handle + lift, grasp_rot, CLOSE, speed=0.02, tol=0.01, timeout=15)
