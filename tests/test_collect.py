@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sb3_skip.data import collect
-from sb3_skip.data.collect import collect_dataset, collect_episodes, random_episode
+from sb3_skip.data.collect import collect_episodes, random_episode
 from sb3_skip.data.dataset import load_offline_dataset
 from sb3_skip.envs.kitchen import subtasks_done
 
@@ -48,18 +48,25 @@ def test_collection_is_independent_of_the_worker_count():
         assert np.min(np.abs(expert_states - record.qpos[0]).max(axis=1)) < 1e-12
 
 
-def test_collect_dataset_writes_a_minari_dataset(tmp_path, monkeypatch):
+def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, monkeypatch, capsys):
+    from sb3_skip.cli.main import main
+
     out = tmp_path / "tiny-noisy-v0"
-    collect_dataset(n_expert=2, n_random=2, out=out, workers=2, seed=1, progress=False)
+    assert main(["collect", "--expert", "2", "--random", "2", "--out", str(out), "--workers", "2", "--seed", "1"]) == 0
+    assert "4 episodes" in capsys.readouterr().out
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
     dataset = minari.load_dataset("tiny-noisy-v0")
     assert dataset.total_episodes == 4
     loaded = load_offline_dataset(out)
     assert loaded.counts_by_source() == {"expert": 2, "random": 2}
+    episodes = list(loaded)
+    for minari_episode, episode in zip(dataset.iterate_episodes(), episodes):
+        np.testing.assert_allclose(minari_episode.actions, episode.actions)
     experts = loaded.select("expert")
-    assert all(e.subtasks_completed == e.subtasks_attempted for e in experts)
-    with pytest.raises(FileExistsError, match="overwrite"):
-        collect_dataset(n_expert=1, n_random=0, out=out, progress=False)
+    assert all(e.subtasks_completed == e.subtasks_attempted and len(e.subtasks_attempted) == 3 for e in experts)
+    # Existing output: refused before any collection starts, with a hint.
+    assert main(["collect", "--expert", "1", "--random", "0", "--out", str(out)]) == 2
+    assert "--overwrite" in capsys.readouterr().err
 
 
 def test_bad_collection_arguments():
