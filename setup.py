@@ -32,6 +32,7 @@ setup(
         "numpy>=1.24",
         "tqdm",
         "rich",
+        "tensorboard",
     ],
     extras_require={
         "test": [

@@ -1,0 +1,324 @@
+"""Skill extraction with feedback (SkiP phase 1): label, classify, then fit weighted skills.
+
+Wang et al. "Skill Preferences", CoRL 2021, Algorithm 1 (lines 1-8): a teacher labels a few
+trajectories structured or noisy; a classifier P_psi learns that judgement; the skill model is
+trained with each window's loss multiplied by its weight ``w = P_psi(structured | window)``
+(``skip``), ``exp(w / T)`` (the paper's derivation, ``exp``) or 1 (``none``, the ablation without
+feedback). The oracle's skills use expert trajectories only: a dataset filter, not a weighting.
+
+The run keeps its state in ``<out>.run/`` (labels, training state, logs); an interrupted run
+started again with the same settings resumes from its last training-state checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.logger import configure
+from tqdm.auto import tqdm
+
+from sb3_skip.data.dataset import OfflineDataset, load_offline_dataset
+from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM
+from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
+from sb3_skip.feedback.teachers import SourceTeacher
+from sb3_skip.skills.checkpoint import SkillCheckpoint, atomic_torch_save
+from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
+from sb3_skip.skills.model import SkillModelConfig, build_model
+from sb3_skip.skills.windows import StateNormalizer, WindowSampler
+
+WEIGHTINGS = ("skip", "exp", "none")
+
+
+@dataclass
+class ExtractionConfig:
+    """Settings of one extraction run (``sb3-skip extract``).
+
+    :param dataset: dataset folder or Minari id
+    :param out: path of the skill checkpoint to write
+    :param weighting: ``skip``, ``exp`` or ``none``
+    :param temperature: T of the ``exp`` weighting
+    :param label_fraction: share of trajectories the simulated teacher labels
+    :param teacher: ``simulated`` (labels from the recorded source) or ``store`` (only labels already
+        in the label store, e.g. given by a person)
+    :param labels: label store path; default ``<out>.run/labels.db``
+    :param expert_only: train on expert trajectories only (the oracle's skills)
+    :param expert_dataset: another dataset (e.g. ``D4RL/kitchen/mixed-v2``) added as expert part
+    :param kind: ``skills`` or ``flat`` (single-step behaviour prior)
+    :param decoder: ``closed_loop`` or ``open_loop``
+    :param steps: skill-model gradient steps
+    :param classifier_steps: classifier gradient steps
+    :param batch_size: windows per skill-model step
+    :param lr: skill-model learning rate (RAdam)
+    :param beta: KL weight
+    :param horizon: H
+    :param latent_dim: size of z
+    :param seed: seed of labels, sampling and initialisation
+    :param checkpoint_freq: training state is saved every this many steps
+    :param log_freq: losses are logged every this many steps
+    :param progress: show progress bars
+    """
+
+    dataset: str
+    out: str
+    weighting: str = "skip"
+    temperature: float = 1.0
+    label_fraction: float = 0.1
+    teacher: str = "simulated"
+    labels: str | None = None
+    expert_only: bool = False
+    expert_dataset: str | None = None
+    kind: str = "skills"
+    decoder: str = "closed_loop"
+    steps: int = 20_000
+    classifier_steps: int = 1_000
+    batch_size: int = 128
+    lr: float = 1e-3
+    beta: float = 5e-4
+    horizon: int = 10
+    latent_dim: int = 10
+    seed: int = 0
+    checkpoint_freq: int = 1_000
+    log_freq: int = 100
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.weighting not in WEIGHTINGS:
+            raise ValueError(f"--weighting must be one of {WEIGHTINGS}, got {self.weighting!r}.")
+        if self.teacher not in ("simulated", "store"):
+            raise ValueError(f"--teacher must be 'simulated' or 'store', got {self.teacher!r}.")
+        if self.temperature <= 0:
+            raise ValueError(f"--temperature must be > 0, got {self.temperature}.")
+        if self.expert_only and self.weighting != "none":
+            raise ValueError("--expert-only trains on expert trajectories alone (the oracle): use it with --weighting none.")
+        if self.steps < 1 or self.batch_size < 2:
+            raise ValueError("--steps must be >= 1 and the batch size >= 2.")
+
+    @property
+    def run_dir(self) -> Path:
+        """Where labels, logs and the resumable training state live."""
+        return Path(str(self.out) + ".run")
+
+    @property
+    def label_path(self) -> Path:
+        return Path(self.labels) if self.labels else self.run_dir / "labels.db"
+
+    def resume_key(self) -> dict[str, Any]:
+        """Settings that must match for a run to resume another's state (not the step budget)."""
+        skip = {"steps", "progress", "checkpoint_freq", "log_freq", "out", "labels"}
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in skip}
+
+
+def _check_dataset(dataset: OfflineDataset) -> None:
+    for episode in dataset:
+        if episode.observations.shape[1] != OBS_DIM or episode.actions.shape[1] != ACTION_DIM:
+            raise ValueError(
+                f"Episode {episode.episode_id} has {episode.observations.shape[1]}-dim observations and "
+                f"{episode.actions.shape[1]}-dim actions; skill extraction expects the kitchen's {OBS_DIM} and {ACTION_DIM}."
+            )
+
+
+class SkillExtractor:
+    """Runs one extraction: labels, classifier, weighted skill model, checkpoint.
+
+    :param config: the run's settings
+    """
+
+    def __init__(self, config: ExtractionConfig):
+        self.config = config
+        self.rng = np.random.default_rng(config.seed)
+        th.manual_seed(config.seed)
+        dataset = load_offline_dataset(config.dataset, expert_dataset=config.expert_dataset)
+        _check_dataset(dataset)
+        self.dataset = dataset
+        episodes = dataset.select("expert") if config.expert_only else list(dataset)
+        self.sampler = WindowSampler(episodes, config.horizon)
+        self.normalizer = StateNormalizer.fit(self.sampler.observations.numpy())
+        self.model_config = SkillModelConfig(
+            obs_dim=OBS_DIM,
+            action_dim=ACTION_DIM,
+            horizon=config.horizon,
+            latent_dim=config.latent_dim,
+            decoder=config.decoder,
+            kind=config.kind,
+            beta=config.beta,
+        )
+        self.model = build_model(self.model_config)
+        self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)
+        self.classifier: WindowClassifier | None = None
+        self.metrics: dict[str, Any] = {}
+        self.step = 0
+        config.run_dir.mkdir(parents=True, exist_ok=True)
+        self.logger = configure(str(config.run_dir / "logs"), ["csv", "tensorboard"])
+
+    # ---- phase 1: labels and classifier ----------------------------------------------------------
+    def _labels(self) -> dict[int, int]:
+        store = TrajectoryLabelStore(self.config.label_path)
+        if self.config.teacher == "simulated":
+            SourceTeacher().label_fraction(self.dataset, store, self.config.label_fraction, self.config.seed)
+        given = store.labels()
+        index = {episode_id: i for i, episode_id in enumerate(self.sampler.episode_ids)}
+        labels = {index[e]: LABELS[label] for e, label in given.items() if e in index}
+        if not labels:
+            raise ValueError(
+                f"No labels for this dataset in {self.config.label_path}: use --teacher simulated or label "
+                "trajectories first."
+            )
+        return labels
+
+    def train_classifier(self) -> None:
+        """Label trajectories, fit the classifier, measure it on the unlabelled trajectories."""
+        labels = self._labels()
+        self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon)
+        bar = tqdm(total=self.config.classifier_steps, desc="classifier", disable=not self.config.progress)
+
+        def on_step(step: int, loss: float, accuracy: float) -> None:
+            bar.update()
+            if step % self.config.log_freq == 0:
+                self.logger.record("classifier/loss", loss)
+                self.logger.record("classifier/train_accuracy", accuracy)
+                self.logger.dump(step)
+
+        train_classifier(self.classifier, self.sampler, self.normalizer, labels, self.config.classifier_steps, self.rng, on_step=on_step)
+        bar.close()
+        unlabelled = np.array([e for e in range(len(self.sampler)) if e not in labels])
+        truth = np.array([self.sampler.sources[e] == "expert" for e in range(len(self.sampler))])
+        scores = trajectory_scores(self.classifier, self.sampler, self.normalizer)
+        self.metrics["labels"] = {"structured": int(sum(labels.values())), "noisy": int(len(labels) - sum(labels.values()))}
+        if len(unlabelled):
+            accuracy = float(((scores[unlabelled] > 0.5) == truth[unlabelled]).mean())
+            self.metrics["classifier_accuracy_unlabelled"] = accuracy
+            self.logger.record("classifier/accuracy_unlabelled", accuracy)
+        self.logger.dump(self.config.classifier_steps)
+
+    # ---- phase 2: weighted skill model -----------------------------------------------------------
+    def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """The weight of each window under the configured weighting."""
+        if self.config.weighting == "none":
+            return th.ones(states.shape[0])
+        with th.no_grad():
+            w = self.classifier(self.normalizer(states), actions)
+        return th.exp(w / self.config.temperature) if self.config.weighting == "exp" else w
+
+    def train_step(self) -> dict[str, float]:
+        """One gradient step on a batch of weighted windows."""
+        states, actions, _ = self.sampler.sample(self.config.batch_size, self.rng)
+        weights = self.window_weights(states, actions)
+        self.model.train()
+        terms = self.model.losses(self.normalizer(states), actions)
+        loss = (weights * self.model.window_loss(terms)).mean()
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        logged = {name: float((weights * value).sum() / weights.sum().clamp_min(1e-8)) for name, value in terms.items()}
+        logged.update(loss=float(loss), mean_weight=float(weights.mean()))
+        return logged
+
+    # ---- resumable state ---------------------------------------------------------------------------
+    @property
+    def state_path(self) -> Path:
+        return self.config.run_dir / "state.pt"
+
+    def save_state(self) -> None:
+        atomic_torch_save(
+            {
+                "key": self.config.resume_key(),
+                "step": self.step,
+                "model": self.model.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "classifier": None if self.classifier is None else self.classifier.state_dict(),
+                "metrics": self.metrics,
+                "rng": self.rng.bit_generator.state,
+                "torch_rng": th.get_rng_state(),
+            },
+            self.state_path,
+        )
+
+    def try_resume(self) -> bool:
+        """Continue from a saved training state of the same settings; True if one was found."""
+        if not self.state_path.is_file():
+            return False
+        state = th.load(self.state_path, map_location="cpu", weights_only=False)
+        if state["key"] != self.config.resume_key():
+            raise ValueError(
+                f"{self.state_path} belongs to an extraction with other settings; delete {self.config.run_dir} "
+                "or choose another --out to start afresh."
+            )
+        self.step = state["step"]
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if state["classifier"] is not None:
+            self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon)
+            self.classifier.load_state_dict(state["classifier"])
+            self.classifier.eval()
+        self.metrics = state["metrics"]
+        self.rng.bit_generator.state = state["rng"]
+        th.set_rng_state(state["torch_rng"])
+        return True
+
+    # ---- the whole run ---------------------------------------------------------------------------
+    def latent_scale(self, quantile: float = 0.99, batches: int = 20) -> np.ndarray | None:
+        """Per-dimension |posterior mean| quantile over weighted windows: the skill action box scale."""
+        if self.config.kind != "skills":
+            return None
+        self.model.eval()
+        means, weights = [], []
+        for _ in range(batches):
+            states, actions, _ = self.sampler.sample(256, self.rng)
+            means.append(self.model.encode_mean(self.normalizer(states), actions).abs())
+            weights.append(self.window_weights(states, actions))
+        means, weights = th.cat(means).numpy(), th.cat(weights).numpy()
+        keep = weights >= np.quantile(weights, 0.5) if self.config.weighting != "none" else np.ones(len(weights), bool)
+        return np.quantile(means[keep], quantile, axis=0)
+
+    def run(self) -> SkillCheckpoint:
+        """Train (or resume) and write the final checkpoint atomically."""
+        start = time.perf_counter()
+        resumed = self.try_resume()
+        if self.config.weighting != "none" and self.classifier is None:
+            self.train_classifier()
+            self.save_state()
+        bar = tqdm(total=self.config.steps, initial=self.step, desc="skill model", disable=not self.config.progress)
+        while self.step < self.config.steps:
+            logged = self.train_step()
+            self.step += 1
+            bar.update()
+            if self.step % self.config.log_freq == 0 or self.step == self.config.steps:
+                for name, value in logged.items():
+                    self.logger.record(f"skills/{name}", value)
+                self.logger.dump(self.step)
+                bar.set_postfix(loss=f"{logged['loss']:.4f}")
+            if self.step % self.config.checkpoint_freq == 0:
+                self.save_state()
+        bar.close()
+        self.save_state()
+        self.model.eval()
+        checkpoint = SkillCheckpoint(
+            config=self.model_config,
+            model=self.model,
+            normalizer=self.normalizer,
+            classifier=self.classifier if self.config.weighting != "none" else None,
+            latent_scale=self.latent_scale(),
+            info={
+                "extraction": {k: v for k, v in dataclasses.asdict(self.config).items() if k != "progress"},
+                "dataset_ids": list(self.dataset.metadata),
+                "episodes": len(self.sampler),
+                "metrics": self.metrics,
+                "resumed": resumed,
+                "seconds_this_run": time.perf_counter() - start,
+            },
+        )
+        checkpoint.save(self.config.out)
+        self.logger.close()
+        return checkpoint
+
+
+def extract_skills(config: ExtractionConfig) -> SkillCheckpoint:
+    """Run an extraction (see :class:`ExtractionConfig`) and return its checkpoint."""
+    return SkillExtractor(config).run()

@@ -1,0 +1,224 @@
+"""The skill model: SPiRL's closed-loop skill VAE with a learned skill prior, as used by SkiP.
+
+Pertsch, Lee, Lim. "Accelerating Reinforcement Learning with Learned Skill Priors", CoRL 2020;
+Wang et al. "Skill Preferences", CoRL 2021.
+
+- posterior q(z | s_0..H-1, a_0..H-1): embedding, LSTM, diagonal Gaussian from the last output;
+- decoder p(a_t | s_t, z) applied at every step with the current state (closed loop), or SPiRL's
+  original open-loop LSTM decoder on (a_{t-1}, z) that never sees the state;
+- skill prior p(z | s_0) fitted to the detached posterior, so it does not shape the encoder;
+- beta-VAE loss. Every term of a window's loss is multiplied by that window's weight.
+
+The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
+noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
+change the gradient. LayerNorm is per sample and behaves the same in training and execution.
+
+Also here: the single-step Gaussian behaviour prior p(a | s) of the flat-prior baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch as th
+from torch import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
+
+
+@dataclass
+class SkillModelConfig:
+    """Sizes and loss settings of a :class:`SkillModel` or :class:`BehaviourPrior`.
+
+    :param obs_dim: state size
+    :param action_dim: action size
+    :param horizon: H, actions per skill
+    :param latent_dim: size of z
+    :param hidden: width of the hidden layers
+    :param decoder: ``"closed_loop"`` (SkiP) or ``"open_loop"`` (SPiRL's original)
+    :param kind: ``"skills"`` (skill VAE + prior) or ``"flat"`` (single-step behaviour prior)
+    :param beta: weight of KL(q || N(0, I)), both terms averaged over their dimensions
+    """
+
+    obs_dim: int
+    action_dim: int
+    horizon: int = 10
+    latent_dim: int = 10
+    hidden: int = 128
+    decoder: str = "closed_loop"
+    kind: str = "skills"
+    beta: float = 5e-4
+
+    def __post_init__(self) -> None:
+        if self.decoder not in ("closed_loop", "open_loop"):
+            raise ValueError(f"decoder must be 'closed_loop' or 'open_loop', got {self.decoder!r}.")
+        if self.kind not in ("skills", "flat"):
+            raise ValueError(f"kind must be 'skills' or 'flat', got {self.kind!r}.")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def mlp(in_dim: int, out_dim: int, hidden: int, layers: int) -> nn.Sequential:
+    """``layers`` hidden layers of ``hidden`` units with LayerNorm and LeakyReLU(0.2)."""
+    modules: list[nn.Module] = [nn.Linear(in_dim, hidden), nn.LeakyReLU(0.2)]
+    for _ in range(layers):
+        modules += [nn.Linear(hidden, hidden), nn.LayerNorm(hidden), nn.LeakyReLU(0.2)]
+    modules.append(nn.Linear(hidden, out_dim))
+    return nn.Sequential(*modules)
+
+
+def gaussian_params(output: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """Split a network output into mean and clamped log-std."""
+    mean, log_std = output.chunk(2, dim=-1)
+    return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+
+def gaussian_kl(mean_q: th.Tensor, log_std_q: th.Tensor, mean_p: th.Tensor, log_std_p: th.Tensor) -> th.Tensor:
+    """KL(q || p) of diagonal Gaussians, per dimension."""
+    var_q, var_p = (2 * log_std_q).exp(), (2 * log_std_p).exp()
+    return log_std_p - log_std_q + (var_q + (mean_q - mean_p) ** 2) / (2 * var_p) - 0.5
+
+
+class SkillPosterior(nn.Module):
+    """q(z | states, actions) over one window."""
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.embed = nn.Linear(config.obs_dim + config.action_dim, config.hidden)
+        self.lstm = nn.LSTM(config.hidden, config.hidden, batch_first=True)
+        self.head = nn.Linear(config.hidden, 2 * config.latent_dim)
+
+    def forward(self, states: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        out, _ = self.lstm(self.embed(th.cat([states, actions], dim=-1)))
+        return gaussian_params(self.head(out[:, -1]))
+
+
+class ClosedLoopDecoder(nn.Module):
+    """p(a_t | s_t, z): the same skill z decoded with the current state at every step."""
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.net = mlp(config.obs_dim + config.latent_dim, config.action_dim, config.hidden, 5)
+
+    def forward(self, states: th.Tensor, z: th.Tensor, actions: th.Tensor | None = None) -> th.Tensor:
+        """Action means (before tanh) for states (B, H, obs) and skills (B, latent)."""
+        z = z[:, None].expand(-1, states.shape[1], -1)
+        return self.net(th.cat([states, z], dim=-1))
+
+    def act(self, state: th.Tensor, z: th.Tensor) -> th.Tensor:
+        """One executed action, tanh of the mean, for states (B, obs)."""
+        return th.tanh(self.net(th.cat([state, z], dim=-1)))
+
+
+class OpenLoopDecoder(nn.Module):
+    """SPiRL's original decoder: an LSTM on (a_{t-1}, z) that never sees the state."""
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.action_dim = config.action_dim
+        self.lstm = nn.LSTM(config.action_dim + config.latent_dim, config.hidden, batch_first=True)
+        self.head = nn.Linear(config.hidden, config.action_dim)
+
+    def forward(self, states: th.Tensor, z: th.Tensor, actions: th.Tensor | None = None) -> th.Tensor:
+        """Action means for a window; with ``actions`` the previous true action is fed (teacher forcing)."""
+        steps = states.shape[1]
+        if actions is None:
+            return self.rollout(z, steps)
+        previous = th.cat([th.zeros_like(actions[:, :1]), actions[:, :-1]], dim=1)
+        out, _ = self.lstm(th.cat([previous, z[:, None].expand(-1, steps, -1)], dim=-1))
+        return self.head(out)
+
+    def rollout(self, z: th.Tensor, steps: int) -> th.Tensor:
+        """Decode a whole skill autoregressively from its own previous actions."""
+        action = th.zeros(z.shape[0], 1, self.action_dim, device=z.device)
+        state, outputs = None, []
+        for _ in range(steps):
+            out, state = self.lstm(th.cat([action, z[:, None]], dim=-1), state)
+            mean = self.head(out)
+            outputs.append(mean)
+            action = th.tanh(mean)
+        return th.cat(outputs, dim=1)
+
+
+class SkillPrior(nn.Module):
+    """p(z | s_0): where skills start, as a diagonal Gaussian."""
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.net = mlp(config.obs_dim, 2 * config.latent_dim, config.hidden, 6)
+
+    def forward(self, state: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return gaussian_params(self.net(state))
+
+
+class SkillModel(nn.Module):
+    """Skill VAE (posterior + decoder) with a learned state-conditioned skill prior.
+
+    States are expected normalised (see :class:`~sb3_skip.skills.windows.StateNormalizer`).
+
+    :param config: sizes and loss settings
+    """
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.config = config
+        self.posterior = SkillPosterior(config)
+        self.decoder = ClosedLoopDecoder(config) if config.decoder == "closed_loop" else OpenLoopDecoder(config)
+        self.prior = SkillPrior(config)
+
+    def losses(self, states: th.Tensor, actions: th.Tensor, generator: th.Generator | None = None) -> dict[str, th.Tensor]:
+        """Per-window loss terms for states (B, H + 1, obs) and actions (B, H, act), each of shape (B,)."""
+        horizon = self.config.horizon
+        mean_q, log_std_q = self.posterior(states[:, :horizon], actions)
+        noise = th.randn(mean_q.shape, generator=generator, device=mean_q.device)
+        z = mean_q + log_std_q.exp() * noise
+        predicted = self.decoder(states[:, :horizon], z, actions)
+        # Unit-variance Gaussian NLL up to a constant, averaged over time and action dims.
+        reconstruction = 0.5 * ((predicted - actions) ** 2).mean(dim=(1, 2))
+        kl = gaussian_kl(mean_q, log_std_q, th.zeros_like(mean_q), th.zeros_like(log_std_q)).mean(dim=1)
+        mean_p, log_std_p = self.prior(states[:, 0])
+        prior = gaussian_kl(mean_q.detach(), log_std_q.detach(), mean_p, log_std_p).mean(dim=1)
+        return {"reconstruction": reconstruction, "kl": kl, "prior": prior}
+
+    def window_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:
+        """The whole loss of each window (before weighting)."""
+        return terms["reconstruction"] + self.config.beta * terms["kl"] + terms["prior"]
+
+    @th.no_grad()
+    def encode_mean(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """Posterior means of windows."""
+        return self.posterior(states[:, : self.config.horizon], actions)[0]
+
+
+class BehaviourPrior(nn.Module):
+    """Single-step Gaussian behaviour prior p(u | s) over pre-tanh actions u = atanh(a) (flat baseline).
+
+    :param config: sizes (``horizon`` and ``latent_dim`` are unused)
+    """
+
+    #: Actions are clipped to this before atanh.
+    ACTION_CLIP = 0.999
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.config = config
+        self.net = mlp(config.obs_dim, 2 * config.action_dim, 2 * config.hidden, 2)
+
+    def forward(self, state: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return gaussian_params(self.net(state))
+
+    def losses(self, states: th.Tensor, actions: th.Tensor, generator: th.Generator | None = None) -> dict[str, th.Tensor]:
+        """Gaussian NLL of every action of each window, averaged, shape (B,)."""
+        mean, log_std = self(states[:, :-1])
+        u = th.atanh(actions.clamp(-self.ACTION_CLIP, self.ACTION_CLIP))
+        nll = log_std + 0.5 * ((u - mean) / log_std.exp()) ** 2
+        return {"nll": nll.mean(dim=(1, 2))}
+
+    def window_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:
+        return terms["nll"]
+
+
+def build_model(config: SkillModelConfig) -> nn.Module:
+    """The model a config describes."""
+    return SkillModel(config) if config.kind == "skills" else BehaviourPrior(config)

@@ -1,0 +1,169 @@
+"""Skill extraction: classifier, per-window weighting, checkpoints, resume and clear errors."""
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+
+from sb3_skip.data.dataset import write_dataset
+from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.skills import (
+    ExtractionConfig,
+    SkillCheckpoint,
+    SkillExtractor,
+    SkillModel,
+    SkillModelConfig,
+    extract_skills,
+)
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def _episode(rng: np.random.Generator, source: str, steps: int = 40) -> EpisodeRecord:
+    """Expert-like episodes act smoothly, random ones uniformly at random."""
+    if source == "expert":
+        phase = rng.uniform(0, 2 * np.pi, size=9)
+        t = np.arange(steps)[:, None]
+        actions = 0.3 * np.sin(0.2 * t + phase)
+    else:
+        actions = rng.uniform(-1, 1, size=(steps, 9))
+    # The state holds the last action as "velocity", plus small noise: only behaviour tells the sources apart.
+    observations = rng.normal(0, 0.01, size=(steps + 1, 59))
+    observations[1:, 9:18] += actions
+    return EpisodeRecord(
+        observations=observations,
+        actions=actions,
+        rewards=np.zeros(steps),
+        qpos=np.zeros((steps + 1, 30)),
+        qvel=np.zeros((steps + 1, 29)),
+        source=source,
+        subtasks_attempted=["microwave"] if source == "expert" else [],
+    )
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    rng = np.random.default_rng(0)
+    records = [_episode(rng, "expert") for _ in range(20)] + [_episode(rng, "random") for _ in range(20)]
+    return write_dataset(records, tmp_path_factory.mktemp("data") / "tiny-skills-v0")
+
+
+def _config(tmp_path, dataset, **kwargs) -> ExtractionConfig:
+    defaults = dict(
+        dataset=str(dataset), out=str(tmp_path / "skills.pt"), steps=30, classifier_steps=150,
+        batch_size=32, label_fraction=0.5, checkpoint_freq=10, log_freq=10, progress=False,
+    )
+    defaults.update(kwargs)
+    return ExtractionConfig(**defaults)
+
+
+def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset):
+    extractor = SkillExtractor(_config(tmp_path, tiny_dataset))
+    extractor.train_classifier()
+    assert extractor.metrics["labels"]["structured"] > 0 and extractor.metrics["labels"]["noisy"] > 0
+    assert extractor.metrics["classifier_accuracy_unlabelled"] >= 0.95
+    states, actions, episodes = extractor.sampler.sample(200, np.random.default_rng(1))
+    weights = extractor.window_weights(states, actions).numpy()
+    expert = np.array([extractor.sampler.sources[e] == "expert" for e in episodes])
+    assert weights[expert].mean() > 0.8 and weights[~expert].mean() < 0.2
+
+
+def _grads(model, loss):
+    model.zero_grad()
+    loss.backward()
+    return [p.grad.clone() if p.grad is not None else th.zeros_like(p) for p in model.parameters()]
+
+
+def test_a_window_of_weight_zero_contributes_no_gradient():
+    th.manual_seed(0)
+    model = SkillModel(SkillModelConfig(obs_dim=59, action_dim=9))
+    states, actions = th.randn(4, 11, 59), th.rand(4, 10, 9) * 2 - 1
+    weights = th.tensor([1.0, 0.5, 0.0, 1.0])
+
+    def weighted(states, actions, seed=0):
+        terms = model.losses(states, actions, generator=th.Generator().manual_seed(seed))
+        return (weights * model.window_loss(terms)).mean()
+
+    before = _grads(model, weighted(states, actions))
+    changed_states, changed_actions = states.clone(), actions.clone()
+    changed_states[2] = 100 * th.randn(11, 59)
+    changed_actions[2] = -actions[2]
+    after = _grads(model, weighted(changed_states, changed_actions))
+    for a, b in zip(before, after):
+        th.testing.assert_close(a, b)
+
+
+def test_the_prior_term_is_weighted_per_window():
+    th.manual_seed(0)
+    model = SkillModel(SkillModelConfig(obs_dim=59, action_dim=9))
+    states, actions = th.randn(2, 11, 59), th.rand(2, 10, 9) * 2 - 1
+    gen = lambda: th.Generator().manual_seed(3)  # noqa: E731
+
+    def prior_term():
+        return model.losses(states, actions, generator=gen())["prior"]
+
+    weighted = _grads(model.prior, (th.tensor([1.0, 0.0]) * prior_term()).mean())
+    only_first = _grads(model.prior, prior_term()[0] / 2)
+    for a, b in zip(weighted, only_first):
+        th.testing.assert_close(a, b)
+    # mean(w) * mean(prior) (the released code's slip) would differ:
+    slip = _grads(model.prior, th.tensor([1.0, 0.0]).mean() * prior_term().mean())
+    assert any(not th.allclose(a, b) for a, b in zip(weighted, slip))
+
+
+def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
+    checkpoint = extract_skills(_config(tmp_path, tiny_dataset))
+    loaded = SkillCheckpoint.load(tmp_path / "skills.pt")
+    assert loaded.config == checkpoint.config
+    np.testing.assert_allclose(loaded.normalizer.mean, checkpoint.normalizer.mean)
+    assert loaded.info["metrics"]["classifier_accuracy_unlabelled"] >= 0.95
+    assert "torch" in loaded.info["versions"] and loaded.info["extraction"]["weighting"] == "skip"
+    state, z = th.randn(5, 59), th.randn(5, 10)
+    with th.no_grad():
+        th.testing.assert_close(loaded.model.decoder.act(state, z), checkpoint.model.decoder.act(state, z))
+        th.testing.assert_close(loaded.model.prior(state)[0], checkpoint.model.prior(state)[0])
+        window = th.randn(2, 11, 59), th.rand(2, 10, 9)
+        th.testing.assert_close(loaded.classifier(*window), checkpoint.classifier(*window))
+    assert (tmp_path / "skills.pt.run" / "logs" / "progress.csv").is_file()
+    assert loaded.latent_scale is not None and loaded.latent_scale.shape == (10,)
+
+
+def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset):
+    first = SkillExtractor(_config(tmp_path, tiny_dataset, steps=20))
+    first.run()
+    resumed = SkillExtractor(_config(tmp_path, tiny_dataset, steps=40))
+    assert resumed.try_resume() and resumed.step == 20
+    checkpoint = resumed.run()
+    assert checkpoint.info["resumed"] and resumed.step == 40
+    with pytest.raises(ValueError, match="other settings"):
+        SkillExtractor(_config(tmp_path, tiny_dataset, steps=40, beta=1e-2)).run()
+
+
+def test_other_weightings_and_models_train(tmp_path, tiny_dataset):
+    for kwargs in (dict(weighting="none"), dict(weighting="exp", temperature=0.5), dict(kind="flat"),
+                   dict(decoder="open_loop", weighting="none", expert_only=True)):
+        out = tmp_path / f"{len(list(tmp_path.iterdir()))}.pt"
+        checkpoint = extract_skills(_config(tmp_path, tiny_dataset, out=str(out), steps=5, **kwargs))
+        assert SkillCheckpoint.load(out).config == checkpoint.config
+
+
+def test_a_label_fraction_with_one_class_only_is_refused(tmp_path):
+    rng = np.random.default_rng(0)
+    records = [_episode(rng, "expert") for _ in range(19)] + [_episode(rng, "random")]
+    dataset = write_dataset(records, tmp_path / "lopsided-v0")
+    with pytest.raises(ValueError, match="no noisy example"):
+        extract_skills(_config(tmp_path, dataset, label_fraction=0.05))
+
+
+def test_bad_settings_and_incompatible_checkpoints(tmp_path, tiny_dataset):
+    with pytest.raises(ValueError, match="--weighting"):
+        _config(tmp_path, tiny_dataset, weighting="softmax")
+    with pytest.raises(ValueError, match="expert-only"):
+        _config(tmp_path, tiny_dataset, expert_only=True)
+    checkpoint = extract_skills(_config(tmp_path, tiny_dataset, steps=2))
+    checkpoint.check_compatible(spaces.Box(-1, 1, (59,)), spaces.Box(-1, 1, (9,)))
+    with pytest.raises(ValueError, match=r"observation size \(60,\) != \(59,\).*action size \(7,\) != \(9,\)"):
+        checkpoint.check_compatible(spaces.Box(-1, 1, (60,)), spaces.Box(-1, 1, (7,)))
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable skill checkpoint"):
+        SkillCheckpoint.load(tmp_path / "junk.pt")
