@@ -167,3 +167,15 @@ def test_bad_settings_and_incompatible_checkpoints(tmp_path, tiny_dataset):
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="not a readable skill checkpoint"):
         SkillCheckpoint.load(tmp_path / "junk.pt")
+
+
+def test_cli_extract(tmp_path, tiny_dataset, capsys):
+    from sb3_skip.cli.main import main
+
+    out = tmp_path / "cli-skills.pt"
+    argv = ["extract", "--dataset", str(tiny_dataset), "--out", str(out), "--steps", "5", "--classifier-steps", "100",
+            "--label-fraction", "0.5", "--batch-size", "16"]
+    assert main(argv) == 0
+    assert "classifier accuracy" in capsys.readouterr().out and out.is_file()
+    assert main(["extract", "--dataset", str(tmp_path / "missing-v0"), "--out", str(out)]) == 2
+    assert "error:" in capsys.readouterr().err

@@ -84,11 +84,88 @@ def _run_collect(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------------
+# extract
+# --------------------------------------------------------------------------------------------------
+
+
+def _add_extract(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "extract",
+        help="extract skills from the noisy dataset with trajectory feedback (SkiP phase 1)",
+        description="Label a fraction of trajectories (simulated teacher or a label store), train the "
+        "structured-vs-noisy classifier, then the skill model with each window weighted by it. Writes one "
+        "checkpoint; state, labels and logs (CSV, TensorBoard) go to OUT.run/, and an interrupted run "
+        "resumes when started again with the same settings.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    from sb3_skip.skills.config import WEIGHTINGS, ExtractionConfig
+
+    defaults = ExtractionConfig(dataset="", out="")
+    parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
+    parser.add_argument("--out", default="skills.pt", help="skill checkpoint to write")
+    parser.add_argument("--weighting", choices=WEIGHTINGS, default=defaults.weighting,
+                        help="skip: classifier probability; exp: exp(p / T); none: no feedback (ablation)")
+    parser.add_argument("--temperature", type=float, default=defaults.temperature, help="T of --weighting exp")
+    parser.add_argument("--label-fraction", type=float, default=defaults.label_fraction,
+                        help="share of trajectories the simulated teacher labels")
+    parser.add_argument("--teacher", choices=("simulated", "store"), default=defaults.teacher,
+                        help="simulated: label from the recorded source; store: use only labels already in --labels")
+    parser.add_argument("--labels", default=None, help="label store (SQLite); default OUT.run/labels.db")
+    parser.add_argument("--expert-only", action="store_true", help="train on expert trajectories only (oracle skills)")
+    parser.add_argument("--expert-dataset", default=None, help="another dataset (e.g. D4RL/kitchen/mixed-v2) added as experts")
+    parser.add_argument("--model", dest="kind", choices=("skills", "flat"), default=defaults.kind,
+                        help="skills: skill VAE + prior; flat: single-step behaviour prior (baseline)")
+    parser.add_argument("--decoder", choices=("closed_loop", "open_loop"), default=defaults.decoder)
+    parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
+    parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
+    parser.add_argument("--batch-size", type=_positive_int, default=defaults.batch_size)
+    parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.set_defaults(func=_run_extract)
+
+
+def _run_extract(args: argparse.Namespace) -> int:
+    import torch
+
+    from sb3_skip.skills.config import ExtractionConfig
+    from sb3_skip.skills.extraction import extract_skills
+
+    torch.set_num_threads(min(2, os.cpu_count() or 1))
+    config = ExtractionConfig(
+        dataset=args.dataset,
+        out=args.out,
+        weighting=args.weighting,
+        temperature=args.temperature,
+        label_fraction=args.label_fraction,
+        teacher=args.teacher,
+        labels=args.labels,
+        expert_only=args.expert_only,
+        expert_dataset=args.expert_dataset,
+        kind=args.kind,
+        decoder=args.decoder,
+        steps=args.steps,
+        classifier_steps=args.classifier_steps,
+        batch_size=args.batch_size,
+        seed=args.seed,
+    )
+    checkpoint = extract_skills(config)
+    metrics = checkpoint.info["metrics"]
+    accuracy = metrics.get("classifier_accuracy_unlabelled")
+    labels = metrics.get("labels", {})
+    summary = f"wrote {args.out}"
+    if labels:
+        summary += f": {labels.get('structured', 0) + labels.get('noisy', 0)} labels"
+    if accuracy is not None:
+        summary += f", classifier accuracy on unlabelled trajectories {accuracy:.1%}"
+    print(summary)
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
 # Entry point
 # --------------------------------------------------------------------------------------------------
 
 #: Functions that register one subcommand each, in the order ``--help`` lists them.
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect,)
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect, _add_extract)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -2,7 +2,8 @@
 
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
-from sb3_skip.skills.extraction import ExtractionConfig, SkillExtractor, extract_skills
+from sb3_skip.skills.config import ExtractionConfig
+from sb3_skip.skills.extraction import SkillExtractor, extract_skills
 from sb3_skip.skills.model import BehaviourPrior, SkillModel, SkillModelConfig, build_model
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 

@@ -1,0 +1,89 @@
+"""Settings of a skill extraction run; free of heavy imports so the CLI's ``--help`` stays fast."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+WEIGHTINGS = ("skip", "exp", "none")
+
+
+@dataclass
+class ExtractionConfig:
+    """Settings of one extraction run (``sb3-skip extract``).
+
+    :param dataset: dataset folder or Minari id
+    :param out: path of the skill checkpoint to write
+    :param weighting: ``skip``, ``exp`` or ``none``
+    :param temperature: T of the ``exp`` weighting
+    :param label_fraction: share of trajectories the simulated teacher labels
+    :param teacher: ``simulated`` (labels from the recorded source) or ``store`` (only labels already
+        in the label store, e.g. given by a person)
+    :param labels: label store path; default ``<out>.run/labels.db``
+    :param expert_only: train on expert trajectories only (the oracle's skills)
+    :param expert_dataset: another dataset (e.g. ``D4RL/kitchen/mixed-v2``) added as expert part
+    :param kind: ``skills`` or ``flat`` (single-step behaviour prior)
+    :param decoder: ``closed_loop`` or ``open_loop``
+    :param steps: skill-model gradient steps
+    :param classifier_steps: classifier gradient steps
+    :param batch_size: windows per skill-model step
+    :param lr: skill-model learning rate (RAdam)
+    :param beta: KL weight
+    :param horizon: H
+    :param latent_dim: size of z
+    :param seed: seed of labels, sampling and initialisation
+    :param checkpoint_freq: training state is saved every this many steps
+    :param log_freq: losses are logged every this many steps
+    :param progress: show progress bars
+    """
+
+    dataset: str
+    out: str
+    weighting: str = "skip"
+    temperature: float = 1.0
+    label_fraction: float = 0.1
+    teacher: str = "simulated"
+    labels: str | None = None
+    expert_only: bool = False
+    expert_dataset: str | None = None
+    kind: str = "skills"
+    decoder: str = "closed_loop"
+    steps: int = 20_000
+    classifier_steps: int = 1_000
+    batch_size: int = 128
+    lr: float = 1e-3
+    beta: float = 5e-4
+    horizon: int = 10
+    latent_dim: int = 10
+    seed: int = 0
+    checkpoint_freq: int = 1_000
+    log_freq: int = 100
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.weighting not in WEIGHTINGS:
+            raise ValueError(f"--weighting must be one of {WEIGHTINGS}, got {self.weighting!r}.")
+        if self.teacher not in ("simulated", "store"):
+            raise ValueError(f"--teacher must be 'simulated' or 'store', got {self.teacher!r}.")
+        if self.temperature <= 0:
+            raise ValueError(f"--temperature must be > 0, got {self.temperature}.")
+        if self.expert_only and self.weighting != "none":
+            raise ValueError("--expert-only trains on expert trajectories alone (the oracle): use it with --weighting none.")
+        if self.steps < 1 or self.batch_size < 2:
+            raise ValueError("--steps must be >= 1 and the batch size >= 2.")
+
+    @property
+    def run_dir(self) -> Path:
+        """Where labels, logs and the resumable training state live."""
+        return Path(str(self.out) + ".run")
+
+    @property
+    def label_path(self) -> Path:
+        return Path(self.labels) if self.labels else self.run_dir / "labels.db"
+
+    def resume_key(self) -> dict[str, Any]:
+        """Settings that must match for a run to resume another's state (not the step budget)."""
+        skip = {"steps", "progress", "checkpoint_freq", "log_freq", "out", "labels"}
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in skip}
