@@ -17,7 +17,7 @@ setup(
     long_description=long_description,
     long_description_content_type="text/markdown",
     packages=[package for package in find_packages() if package.startswith("sb3_skip")],
-    package_data={"sb3_skip": ["version.txt", "py.typed"]},
+    package_data={"sb3_skip": ["version.txt", "py.typed", "assets/*.pt", "assets/*.md"]},
     python_requires=">=3.10",
     install_requires=[
         "stable-baselines3>=2.3,<3",
@@ -33,6 +33,7 @@ setup(
         "tqdm",
         "rich",
         "tensorboard",
+        "rl_zoo3>=2.3,<3",
     ],
     extras_require={
         "test": [

@@ -179,3 +179,20 @@ def test_cli_extract(tmp_path, tiny_dataset, capsys):
     assert "classifier accuracy" in capsys.readouterr().out and out.is_file()
     assert main(["extract", "--dataset", str(tmp_path / "missing-v0"), "--out", str(out)]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_prior_skills_execute_in_the_kitchen(tmp_path, tiny_dataset):
+    from sb3_skip.envs import SUBTASKS, KitchenTaskEnv
+    from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills
+
+    checkpoint = extract_skills(_config(tmp_path, tiny_dataset, steps=2, weighting="none"))
+    env = KitchenTaskEnv(SUBTASKS)
+    decoder = SkillDecoder(checkpoint)
+    result = rollout_prior_skills(env, decoder, seed=0, max_steps=25)
+    again = rollout_prior_skills(env, decoder, seed=0, max_steps=25)
+    assert result.steps == 25 and result.object_displacement >= 0
+    assert again.object_displacement == result.object_displacement  # seeded
+    z = decoder.sample_prior(np.zeros(59), np.random.default_rng(0))
+    decoder.start(z)
+    action = decoder.action(np.zeros(59), 0)
+    assert action.shape == (9,) and np.all(np.abs(action) <= 1)

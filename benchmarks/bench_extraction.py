@@ -1,0 +1,117 @@
+"""Compare extracted skills: SkiP weighting vs no feedback, with the expert-only oracle as reference.
+
+Usage:
+  python benchmarks/bench_extraction.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
+      [--episodes 50] [--heldout 30] [--workers 2] [--out benchmarks/results/extraction.json]
+
+(a) Held-out reconstruction: fresh scripted demonstrations (seeds the dataset never used) are cut
+    into H-step windows; each window is encoded (posterior mean) and decoded with the true states;
+    the table gives the mean squared error of the executed actions tanh(decoder) against the demo's.
+(b) Behaviour: episodes from the kitchen's start state in which skills sampled from the learned
+    prior are executed by the decoder for 280 env steps (28 skills, no RL); the table gives the mean
+    number of subtasks completed per episode (any order), the share of episodes completing at least
+    one, and the summed displacement of the subtask joints (how far objects were moved).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+
+from sb3_skip.data import collect  # noqa: E402
+from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
+from sb3_skip.skills import SkillCheckpoint, WindowSampler  # noqa: E402
+from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills  # noqa: E402
+
+#: Held-out demonstrations use this collection seed (the default dataset uses 0).
+HELDOUT_SEED = 12_345
+_CACHE: dict = {}
+
+
+def _heldout_job(index: int):
+    th.set_num_threads(1)
+    return collect.expert_episode(HELDOUT_SEED, index)
+
+
+def _behaviour_job(args: tuple[str, str, int]) -> dict:
+    name, path, seed = args
+    th.set_num_threads(1)
+    if path not in _CACHE:
+        _CACHE[path] = SkillDecoder(SkillCheckpoint.load(path))
+    if "env" not in _CACHE:
+        _CACHE["env"] = KitchenTaskEnv(SUBTASKS)
+    result = rollout_prior_skills(_CACHE["env"], _CACHE[path], seed=seed)
+    return {"name": name, "seed": seed, "completed": result.subtasks_completed, "displacement": result.object_displacement}
+
+
+@th.no_grad()
+def reconstruction_error(checkpoint: SkillCheckpoint, sampler: WindowSampler) -> float:
+    """Mean squared error of executed actions over every other window of the held-out demos."""
+    model, errors = checkpoint.model.eval(), []
+    horizon = checkpoint.config.horizon
+    for episode in range(len(sampler)):
+        states, actions = sampler.episode_windows(episode, stride=2)
+        norm = checkpoint.normalizer(states)
+        z = model.encode_mean(norm, actions)
+        if checkpoint.config.decoder == "open_loop":
+            predicted = model.decoder.rollout(z, horizon)
+        else:
+            predicted = model.decoder(norm[:, :horizon], z)
+        errors.append(((th.tanh(predicted) - actions) ** 2).mean(dim=(1, 2)))
+    return float(th.cat(errors).mean())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--skills", nargs="+", required=True, help="NAME=CHECKPOINT pairs")
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--heldout", type=int, default=30, help="fresh expert demonstrations for (a)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    skills = dict(pair.split("=", 1) for pair in args.skills)
+    start = time.perf_counter()
+    with mp.get_context("fork").Pool(args.workers) as pool:
+        heldout = [r for r in pool.map(_heldout_job, range(args.heldout)) if r is not None]
+        sampler = WindowSampler(heldout, horizon=10)
+        jobs = [(name, path, 1_000 + seed) for name, path in skills.items() for seed in range(args.episodes)]
+        rollouts = pool.map(_behaviour_job, jobs, chunksize=1)
+    summary = {}
+    for name, path in skills.items():
+        checkpoint = SkillCheckpoint.load(path)
+        rows = [r for r in rollouts if r["name"] == name]
+        counts = np.array([len(r["completed"]) for r in rows])
+        per_subtask = {s: sum(s in r["completed"] for r in rows) for s in SUBTASKS}
+        summary[name] = {
+            "checkpoint": path,
+            "weighting": checkpoint.info.get("extraction", {}).get("weighting"),
+            "expert_only": checkpoint.info.get("extraction", {}).get("expert_only"),
+            "heldout_reconstruction_mse": reconstruction_error(checkpoint, sampler),
+            "subtasks_per_episode": float(counts.mean()),
+            "episodes_with_a_subtask": float((counts > 0).mean()),
+            "object_displacement": float(np.mean([r["displacement"] for r in rows])),
+            "episodes_completing_each_subtask": per_subtask,
+        }
+    print(f"{len(heldout)} held-out demonstrations ({sampler.num_windows.sum()} windows), "
+          f"{args.episodes} prior-skill episodes per model, {time.perf_counter() - start:.0f} s")
+    print(f"{'skills':<10} {'held-out recon MSE':>19} {'subtasks/episode':>17} {'episodes >=1':>13} {'object displacement':>20}")
+    for name, row in summary.items():
+        print(f"{name:<10} {row['heldout_reconstruction_mse']:>19.4f} {row['subtasks_per_episode']:>17.2f} "
+              f"{row['episodes_with_a_subtask']:>13.0%} {row['object_displacement']:>20.3f}")
+    for name, row in summary.items():
+        print(f"{name}: episodes completing each subtask: {row['episodes_completing_each_subtask']}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"args": vars(args), "summary": summary, "rollouts": rollouts}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Running extracted skills in an env: one skill = H env steps of the frozen decoder.
+
+The closed-loop decoder acts with the current state at every step (``a_t = tanh(decoder(s_t, z))``);
+the open-loop decoder unrolls its action sequence from z alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+
+from sb3_skip.envs.kitchen import SUBTASK_QPOS_INDICES, SUBTASKS, subtasks_done
+from sb3_skip.skills.checkpoint import SkillCheckpoint
+from sb3_skip.skills.model import OpenLoopDecoder
+
+
+class SkillDecoder:
+    """Executes skills of a checkpoint: prior samples and decoded actions, numpy in, numpy out.
+
+    :param checkpoint: a skill checkpoint (``kind == "skills"``)
+    """
+
+    def __init__(self, checkpoint: SkillCheckpoint):
+        if checkpoint.config.kind != "skills":
+            raise ValueError("This checkpoint holds a single-step behaviour prior, not skills.")
+        self.checkpoint = checkpoint
+        self.model = checkpoint.model.eval()
+        self.horizon = checkpoint.config.horizon
+        self.open_loop = isinstance(self.model.decoder, OpenLoopDecoder)
+        self._planned: np.ndarray | None = None
+
+    def _state(self, obs: np.ndarray) -> th.Tensor:
+        return self.checkpoint.normalizer(th.as_tensor(obs, dtype=th.float32).reshape(1, -1))
+
+    @th.no_grad()
+    def sample_prior(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
+        """A skill z ~ p(z | s) for one observation (the mean if ``deterministic``)."""
+        mean, log_std = self.model.prior(self._state(obs))
+        z = mean if deterministic else mean + log_std.exp() * th.as_tensor(rng.standard_normal(mean.shape), dtype=th.float32)
+        return z[0].numpy()
+
+    @th.no_grad()
+    def start(self, z: np.ndarray) -> None:
+        """Begin executing skill z (the open-loop decoder plans its H actions now)."""
+        self._z = th.as_tensor(z, dtype=th.float32).reshape(1, -1)
+        self._planned = th.tanh(self.model.decoder.rollout(self._z, self.horizon))[0].numpy() if self.open_loop else None
+
+    @th.no_grad()
+    def action(self, obs: np.ndarray, step: int) -> np.ndarray:
+        """The action of the running skill at its ``step``-th env step."""
+        if self._planned is not None:
+            return self._planned[step]
+        return self.model.decoder.act(self._state(obs), self._z)[0].numpy()
+
+
+@dataclass
+class PriorRolloutResult:
+    """What executing prior-sampled skills did in one episode.
+
+    :param subtasks_completed: subtasks whose goal state was reached during the episode (any order)
+    :param object_displacement: summed L2 change of each subtask's joints from the start state
+    :param steps: env steps taken
+    """
+
+    subtasks_completed: list[str] = field(default_factory=list)
+    object_displacement: float = 0.0
+    steps: int = 0
+
+
+def rollout_prior_skills(
+    env: gym.Env, decoder: SkillDecoder, seed: int, max_steps: int = 280, deterministic: bool = False
+) -> PriorRolloutResult:
+    """One episode of skills drawn from the learned prior, each executed for H steps (no RL).
+
+    :param env: a kitchen task env (``env.unwrapped.data`` gives the simulator state)
+    :param decoder: the skills
+    :param seed: seeds the reset and the skill samples
+    :param max_steps: episode length in env steps
+    :param deterministic: use the prior's mean instead of samples
+    """
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    data = env.unwrapped.data
+    start = data.qpos.copy()
+    done_at_start = set(subtasks_done(start))
+    completed: list[str] = []
+    steps = 0
+    while steps < max_steps:
+        decoder.start(decoder.sample_prior(obs, rng, deterministic))
+        for k in range(decoder.horizon):
+            obs, _, _, _, _ = env.step(decoder.action(obs, k))
+            steps += 1
+            completed += [s for s in subtasks_done(data.qpos) if s not in done_at_start and s not in completed]
+            if steps >= max_steps:
+                break
+    displacement = sum(float(np.linalg.norm(data.qpos[SUBTASK_QPOS_INDICES[s]] - start[SUBTASK_QPOS_INDICES[s]])) for s in SUBTASKS)
+    return PriorRolloutResult(completed, displacement, steps)
