@@ -128,13 +128,23 @@ def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
     assert loaded.latent_scale is not None and loaded.latent_scale.shape == (10,)
 
 
-def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset):
-    first = SkillExtractor(_config(tmp_path, tiny_dataset, steps=20))
-    first.run()
+def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset, monkeypatch):
+    crashing = SkillExtractor(_config(tmp_path, tiny_dataset, steps=40))
+    original = crashing.train_step
+
+    def crash_at_step_25():
+        if crashing.step == 25:
+            raise KeyboardInterrupt
+        return original()
+
+    monkeypatch.setattr(crashing, "train_step", crash_at_step_25)
+    with pytest.raises(KeyboardInterrupt):
+        crashing.run()
+    assert not (tmp_path / "skills.pt").exists()  # no final checkpoint from a crashed run
     resumed = SkillExtractor(_config(tmp_path, tiny_dataset, steps=40))
-    assert resumed.try_resume() and resumed.step == 20
-    checkpoint = resumed.run()
-    assert checkpoint.info["resumed"] and resumed.step == 40
+    assert resumed.try_resume() and resumed.step == 20  # the last periodic state (every 10 steps)
+    checkpoint = SkillExtractor(_config(tmp_path, tiny_dataset, steps=40)).run()
+    assert checkpoint.info["resumed"] and (tmp_path / "skills.pt").is_file()
     with pytest.raises(ValueError, match="other settings"):
         SkillExtractor(_config(tmp_path, tiny_dataset, steps=40, beta=1e-2)).run()
 
@@ -196,3 +206,17 @@ def test_prior_skills_execute_in_the_kitchen(tmp_path, tiny_dataset):
     decoder.start(z)
     action = decoder.action(np.zeros(59), 0)
     assert action.shape == (9,) and np.all(np.abs(action) <= 1)
+
+
+def test_labels_given_by_a_person_are_read_from_the_store(tmp_path, tiny_dataset):
+    from sb3_skip.feedback import TrajectoryLabelStore
+
+    store = TrajectoryLabelStore(tmp_path / "human.db")
+    store.add_many([("tiny-skills-v0:0", "structured"), ("tiny-skills-v0:1", "structured"),
+                    ("tiny-skills-v0:25", "noisy"), ("tiny-skills-v0:30", "noisy")], annotator="alice")
+    with pytest.raises(ValueError, match="must be one of"):
+        store.add("tiny-skills-v0:2", "great")
+    extractor = SkillExtractor(_config(tmp_path, tiny_dataset, teacher="store", labels=str(tmp_path / "human.db")))
+    extractor.train_classifier()
+    assert extractor.metrics["labels"] == {"structured": 2, "noisy": 2}
+    assert len(TrajectoryLabelStore(tmp_path / "human.db")) == 4  # the trainer added none

@@ -124,12 +124,9 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_extract(args: argparse.Namespace) -> int:
-    import torch
-
     from sb3_skip.skills.config import ExtractionConfig
     from sb3_skip.skills.extraction import extract_skills
 
-    torch.set_num_threads(min(2, os.cpu_count() or 1))
     config = ExtractionConfig(
         dataset=args.dataset,
         out=args.out,

@@ -18,7 +18,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from sb3_skip.data.episode import EpisodeRecord
-from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv, subtasks_done
+from sb3_skip.data.recording import EpisodeRecorder
+from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv
 
 #: Standard deviation of the action noise in expert demonstrations ("small action noise").
 DEMO_ACTION_NOISE = 0.05
@@ -71,42 +72,24 @@ def expert_episode(seed: int, index: int, lengths: Sequence[int] = (3, 4)) -> Ep
     return None
 
 
-def random_episode(seed: int, index: int, start_qpos: np.ndarray, steps: int = RANDOM_EPISODE_STEPS) -> EpisodeRecord:
+def random_episode(seed: int, index: int, start_qpos: np.ndarray, steps: int | None = None) -> EpisodeRecord:
     """A trajectory of uniform random actions from a given simulator state (velocities zero).
 
     :param seed: the collection's seed
     :param index: which random trajectory
     :param start_qpos: joint positions (30,) to start from, taken from the expert data
-    :param steps: number of random actions
+    :param steps: number of random actions (default :data:`RANDOM_EPISODE_STEPS`)
     """
+    steps = RANDOM_EPISODE_STEPS if steps is None else steps
     env = _worker_env()
     episode_seed = _episode_seed(seed, 1, index)
     rng = np.random.default_rng(episode_seed)
     obs, _ = env.reset(seed=episode_seed, options={"qpos": start_qpos})
-    done_before = set(subtasks_done(env.qpos))
-    completed: list[str] = []
-    observations, rewards = [obs], []
-    qpos, qvel = [env.qpos.copy()], [env.qvel.copy()]
-    actions = rng.uniform(-1.0, 1.0, size=(steps, 9)).astype(np.float32)
-    for action in actions:
+    recorder = EpisodeRecorder(obs, env.unwrapped.data)
+    for action in rng.uniform(-1.0, 1.0, size=(steps, 9)).astype(np.float32):
         obs, _, _, _, _ = env.step(action)
-        new = [name for name in subtasks_done(env.qpos) if name not in done_before and name not in completed]
-        completed.extend(new)
-        observations.append(obs)
-        rewards.append(float(len(new)))
-        qpos.append(env.qpos.copy())
-        qvel.append(env.qvel.copy())
-    return EpisodeRecord(
-        observations=np.asarray(observations),
-        actions=actions,
-        rewards=np.asarray(rewards),
-        qpos=np.asarray(qpos),
-        qvel=np.asarray(qvel),
-        source="random",
-        subtasks_attempted=[],
-        subtasks_completed=completed,
-        seed=episode_seed,
-    )
+        recorder.add(action, obs)
+    return recorder.record("random", episode_seed)
 
 
 def _expert_job(args: tuple[int, int]) -> tuple[int, EpisodeRecord | None]:

@@ -8,7 +8,8 @@ import gymnasium as gym
 import numpy as np
 
 from sb3_skip.data.episode import EpisodeRecord
-from sb3_skip.envs.kitchen import SUBTASKS, subtasks_done, validate_subtasks
+from sb3_skip.data.recording import EpisodeRecorder
+from sb3_skip.envs.kitchen import SUBTASKS, validate_subtasks
 from sb3_skip.experts.motion import ExpertStyle, MotionContext
 from sb3_skip.experts.recipes import RECIPES
 
@@ -122,32 +123,11 @@ def rollout_expert(
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise)
-    kitchen = env.unwrapped
-    done_before = set(subtasks_done(kitchen.data.qpos))
-    completed: list[str] = []
-    observations, actions, rewards = [obs], [], []
-    qpos, qvel = [kitchen.data.qpos.copy()], [kitchen.data.qvel.copy()]
+    recorder = EpisodeRecorder(obs, env.unwrapped.data)
     for _ in range(max_steps):
         action = expert.act()
         if action is None:
             break
         obs, _, _, _, _ = env.step(action)
-        now = subtasks_done(kitchen.data.qpos)
-        new = [name for name in now if name not in done_before and name not in completed]
-        completed.extend(new)
-        observations.append(obs)
-        actions.append(action)
-        rewards.append(float(len(new)))
-        qpos.append(kitchen.data.qpos.copy())
-        qvel.append(kitchen.data.qvel.copy())
-    return EpisodeRecord(
-        observations=np.asarray(observations),
-        actions=np.asarray(actions, dtype=np.float32).reshape(-1, 9),
-        rewards=np.asarray(rewards, dtype=np.float64),
-        qpos=np.asarray(qpos),
-        qvel=np.asarray(qvel),
-        source="expert",
-        subtasks_attempted=list(subtasks),
-        subtasks_completed=completed,
-        seed=seed,
-    )
+        recorder.add(action, obs)
+    return recorder.record("expert", seed, subtasks_attempted=subtasks)

@@ -50,7 +50,7 @@ class ExtractionConfig:
     expert_dataset: str | None = None
     kind: str = "skills"
     decoder: str = "closed_loop"
-    steps: int = 20_000
+    steps: int = 25_000
     classifier_steps: int = 1_000
     batch_size: int = 128
     lr: float = 1e-3
