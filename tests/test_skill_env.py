@@ -74,3 +74,16 @@ def test_a_mismatched_checkpoint_is_refused_with_the_sizes(skills):
 
     with pytest.raises(ValueError, match=r"observation size \(30,\) != \(59,\)"):
         SkillEnv(Small(), skills)
+
+
+def test_the_embedded_default_skills_run_in_the_kitchen():
+    from sb3_skip.skills.defaults import default_skills_path
+
+    checkpoint = SkillCheckpoint.load(default_skills_path())
+    assert checkpoint.info["extraction"]["weighting"] == "skip"
+    assert checkpoint.info["metrics"]["classifier_accuracy_unlabelled"] >= 0.95
+    env = SkillEnv(make_kitchen_task("m"))  # no checkpoint given: the embedded default
+    obs, _ = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(np.zeros(10, dtype=np.float32))
+    assert info["skill"]["steps"] == 10 and info["skill"]["actions"].shape == (10, 9)
+    assert np.abs(info["skill"]["states"][-1] - info["skill"]["states"][0]).max() > 1e-3  # the arm moved
