@@ -1,0 +1,165 @@
+"""Prior-regularised SAC (SPiRL's skill-prior RL, used by SkiP for skill execution).
+
+Pertsch, Lee, Lim. "Accelerating Reinforcement Learning with Learned Skill Priors", CoRL 2020
+(Algorithm 1); Wang et al. "Skill Preferences", CoRL 2021 (skill execution phase).
+
+SAC with the entropy bonus replaced by the divergence D(s) = KL(pi(.|s) || p(.|s)) to a frozen
+learned prior: critic target ``r + gamma (1 - d) [min Q'(s', a') - alpha D(s')]``, actor loss
+``alpha D(s) - min Q(s, a~)``, and alpha tuned so that D stays near a target divergence. The actor
+starts as a copy of the prior and warm-up actions are sampled from the prior. With a skill
+checkpoint the actions are skills (use it on :class:`~sb3_skip.wrappers.SkillEnv`); with a flat
+behaviour-prior checkpoint (``sb3-skip extract --model flat``) they are atomic actions: the
+flat-prior baseline.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.utils import polyak_update
+from torch.nn import functional as F
+
+from sb3_skip.algos.prior_sac.policies import PriorSACPolicy, prior_spec_from_checkpoint, prior_state_dict
+from sb3_skip.skills.checkpoint import SkillCheckpoint
+
+
+class PriorSAC(SAC):
+    """SAC regularised toward a learned prior (see the module docstring).
+
+    :param policy: ``"PriorSACPolicy"`` (or the class)
+    :param env: the env (a skill env for skill priors, the atomic env for a flat prior)
+    :param skills: skill / behaviour-prior checkpoint (object or path); ``None`` = the embedded
+        default skills. Only needed to create a model: a loaded model carries its prior.
+    :param target_divergence: the divergence alpha is tuned toward (delta)
+    :param alpha_init: initial alpha
+    :param learn_alpha: tune alpha (else keep ``alpha_init``)
+    :param kl_cap: each state's divergence is capped at this value
+    :param prior_std_floor: floor on the prior's std inside the divergence (prior units)
+    :param latent_scale: override of the checkpoint's action-box scale
+    :param kwargs: everything else as for SB3's ``SAC`` (``ent_coef`` and ``target_entropy`` are unused)
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"PriorSACPolicy": PriorSACPolicy, "MlpPolicy": PriorSACPolicy}
+    policy: PriorSACPolicy
+
+    def __init__(
+        self,
+        policy: str | type[PriorSACPolicy] = "PriorSACPolicy",
+        env: GymEnv | str | None = None,
+        skills: SkillCheckpoint | str | os.PathLike | None = None,
+        target_divergence: float = 5.0,
+        alpha_init: float = 1.0,
+        learn_alpha: bool = True,
+        kl_cap: float = 50.0,
+        prior_std_floor: float = 0.05,
+        latent_scale: float | None = None,
+        learning_rate: float | Schedule = 3e-4,
+        _init_setup_model: bool = True,
+        **kwargs: Any,
+    ):
+        self.target_divergence = target_divergence
+        self.alpha_init = alpha_init
+        self.learn_alpha = learn_alpha
+        self.kl_cap = kl_cap
+        self.prior_std_floor = prior_std_floor
+        self._skills = None
+        policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
+        if _init_setup_model:
+            from sb3_skip.wrappers.skill_env import load_skills
+
+            self._skills = load_skills(skills)
+            policy_kwargs["prior_spec"] = prior_spec_from_checkpoint(self._skills, latent_scale)
+        kwargs.pop("ent_coef", None)
+        super().__init__(policy, env, learning_rate=learning_rate, policy_kwargs=policy_kwargs, ent_coef=1.0,
+                         _init_setup_model=False, **kwargs)
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # alpha replaces SAC's entropy coefficient.
+        self.log_alpha = th.log(th.ones(1, device=self.device) * self.alpha_init).requires_grad_(self.learn_alpha)
+        self.alpha_optimizer = th.optim.Adam([self.log_alpha], lr=self.lr_schedule(1)) if self.learn_alpha else None
+        if self._skills is not None:
+            self.policy.load_prior_weights(prior_state_dict(self._skills))
+            self._skills = None
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_skills", "alpha_optimizer"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, tensors = super()._get_torch_save_params()
+        extra = ["alpha_optimizer"] if self.learn_alpha else []
+        return [*state_dicts, *extra], [*tensors, "log_alpha"]
+
+    def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
+        if self.num_timesteps < learning_starts:
+            # Warm-up from the prior instead of uniform actions: random skills are mostly useless.
+            obs, _ = self.policy.obs_to_tensor(self._last_obs)
+            scaled = self.policy.sample_prior(obs).cpu().numpy()
+            return self.policy.unscale_action(scaled), scaled
+        return super()._sample_action(learning_starts, action_noise, n_envs)
+
+    def divergence(self, obs: th.Tensor) -> th.Tensor:
+        """D(s) per state, shape (B, 1)."""
+        return self.policy.divergence(obs, self.kl_cap, self.prior_std_floor).reshape(-1, 1)
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self.policy.set_training_mode(True)
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        if self.alpha_optimizer is not None:
+            optimizers.append(self.alpha_optimizer)
+        self._update_learning_rate(optimizers)
+        alphas, alpha_losses, divergences, actor_losses, critic_losses = [], [], [], [], []
+        for gradient_step in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            discounts = data.discounts if data.discounts is not None else self.gamma
+            actions_pi, _ = self.actor.action_log_prob(data.observations)
+            divergence = self.divergence(data.observations)
+            alpha = th.exp(self.log_alpha.detach())
+            alphas.append(alpha.item())
+            divergences.append(divergence.mean().item())
+            if self.alpha_optimizer is not None:
+                # Raise alpha while the policy strays further than the target from the prior.
+                alpha_loss = (self.log_alpha * (self.target_divergence - divergence).detach()).mean()
+                self.alpha_optimizer.zero_grad()
+                alpha_loss.backward()
+                self.alpha_optimizer.step()
+                alpha_losses.append(alpha_loss.item())
+
+            with th.no_grad():
+                next_actions, _ = self.actor.action_log_prob(data.next_observations)
+                next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
+                next_q = th.min(next_q, dim=1, keepdim=True)[0] - alpha * self.divergence(data.next_observations)
+                target_q = data.rewards + (1 - data.dones) * discounts * next_q
+            current_q = self.critic(data.observations, data.actions)
+            critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
+            critic_losses.append(critic_loss.item())
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            q_pi = th.min(th.cat(self.critic(data.observations, actions_pi), dim=1), dim=1, keepdim=True)[0]
+            actor_loss = (alpha * divergence - q_pi).mean()
+            actor_losses.append(actor_loss.item())
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            if gradient_step % self.target_update_interval == 0:
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/alpha", float(np.mean(alphas)))
+        self.logger.record("train/divergence", float(np.mean(divergences)))
+        self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+        if alpha_losses:
+            self.logger.record("train/alpha_loss", float(np.mean(alpha_losses)))

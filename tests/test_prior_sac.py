@@ -1,0 +1,75 @@
+"""Prior-regularised SAC: divergence, actor initialised from the prior, warm-up, save / load."""
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_skip.algos import PriorSAC
+from sb3_skip.skills import SkillCheckpoint, SkillModelConfig, StateNormalizer, build_model
+from sb3_skip.wrappers import SkillEnv
+
+from test_skill_env import FakeKitchen
+
+
+@pytest.fixture(scope="module")
+def skills():
+    th.manual_seed(0)
+    config = SkillModelConfig(obs_dim=59, action_dim=9)
+    model = build_model(config).eval()
+    return SkillCheckpoint(config, model, StateNormalizer(mean=np.zeros(59), std=np.ones(59)), latent_scale=np.full(10, 2.0))
+
+
+def _model(skills, **kwargs):
+    env = SkillEnv(FakeKitchen(episode_steps=60), skills)
+    defaults = dict(learning_starts=20, batch_size=16, buffer_size=500, seed=0, policy_kwargs=dict(net_arch=[32, 32]))
+    defaults.update(kwargs)
+    return PriorSAC("PriorSACPolicy", env, skills=skills, **defaults)
+
+
+def test_the_divergence_is_the_analytic_kl_of_two_gaussians(skills):
+    model = _model(skills)
+    obs = th.randn(64, 59)
+    with th.no_grad():
+        for p in model.policy.actor.body.parameters():
+            p.add_(0.05 * th.randn_like(p))
+        mean_pi, log_std_pi, _ = model.policy.actor.get_action_dist_params(obs)
+        mean_p, log_std_p = model.policy.prior(obs)
+        expected = th.distributions.kl_divergence(
+            th.distributions.Normal(mean_pi, log_std_pi.exp()), th.distributions.Normal(mean_p, log_std_p.exp())
+        ).sum(-1)
+        got = model.policy.divergence(obs, kl_cap=1e9, prior_std_floor=1e-6)
+    th.testing.assert_close(got, expected, rtol=1e-4, atol=1e-5)
+    capped = model.policy.divergence(obs, kl_cap=0.01, prior_std_floor=1e-6)
+    assert capped.max() <= 0.01
+
+
+def test_the_actor_starts_as_the_prior(skills):
+    model = _model(skills)
+    obs = th.randn(16, 59)
+    with th.no_grad():
+        assert model.policy.divergence(obs, 50.0, 1e-6).abs().max() < 1e-6
+        mean_pi, _, _ = model.policy.actor.get_action_dist_params(obs)
+        mean_z, _ = skills.model.prior(skills.normalizer(obs))
+    th.testing.assert_close(mean_pi * 2.0, mean_z)  # divided by the latent scale 2
+
+
+def test_prior_sac_learns_and_round_trips_through_save_load(skills, tmp_path):
+    model = _model(skills, target_divergence=1.0)
+    model.learn(total_timesteps=60)
+    assert model.replay_buffer.pos == 60
+    assert model.logger.name_to_value.get("train/divergence") is not None or model._n_updates > 0
+    obs = np.random.default_rng(0).normal(size=(5, 59))
+    before = model.predict(obs, deterministic=True)[0]
+    model.save(tmp_path / "prior_sac.zip")
+    loaded = PriorSAC.load(tmp_path / "prior_sac.zip")
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], before, rtol=1e-6, atol=1e-6)
+    th.testing.assert_close(loaded.log_alpha, model.log_alpha)
+    for a, b in zip(loaded.policy.prior.parameters(), model.policy.prior.parameters()):
+        th.testing.assert_close(a, b)
+    assert not any(p.requires_grad for p in loaded.policy.prior.parameters())
+
+
+def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
+    model = _model(skills, target_divergence=0.0, learning_starts=10)
+    model.learn(total_timesteps=40)
+    assert model.log_alpha.item() > 0.0  # started at log(1) = 0; divergence > target raises alpha
