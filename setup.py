@@ -17,7 +17,7 @@ setup(
     long_description=long_description,
     long_description_content_type="text/markdown",
     packages=[package for package in find_packages() if package.startswith("sb3_skip")],
-    package_data={"sb3_skip": ["version.txt", "py.typed", "assets/*.pt", "assets/*.md"]},
+    package_data={"sb3_skip": ["version.txt", "py.typed", "assets/*.pt", "assets/*.md", "zoo_configs/*.yml"]},
     python_requires=">=3.10",
     install_requires=[
         "stable-baselines3>=2.3,<3",

@@ -24,3 +24,35 @@ def test_rl_zoo_trains_sac_on_a_kitchen_task(tmp_path):
     run = tmp_path / "sac" / "KitchenMicrowave-v0_1"
     assert (run / "KitchenMicrowave-v0.zip").is_file()
     assert (run / "KitchenMicrowave-v0" / "config.yml").is_file()
+
+
+@pytest.mark.timeout(300)
+def test_sb3_skip_train_runs_prior_sac_through_the_zoo(tmp_path):
+    command = [
+        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenMicrowave-v0",
+        "-n", "40", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "20", "--eval-episodes", "1",
+        "-params", "learning_starts:20", "buffer_size:500", "batch_size:16",
+    ]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
+    assert result.returncode == 0, result.stderr[-3000:]
+    run = tmp_path / "sac" / "KitchenMicrowave-v0_1"
+    for name in ("KitchenMicrowave-v0.zip", "best_model.zip", "evaluations.npz", "0.monitor.csv",
+                 "KitchenMicrowave-v0/config.yml"):
+        assert (run / name).is_file(), name
+    from sb3_skip.algos import PriorSAC
+
+    model = PriorSAC.load(run / "KitchenMicrowave-v0.zip")
+    assert model.policy.prior is not None and model.num_timesteps == 40
+    assert "task_success" in result.stdout and "subtasks_completed" in result.stdout  # TaskProgressCallback
+
+
+def test_train_refuses_unknown_algorithms_and_envs(tmp_path, capsys):
+    from sb3_skip.cli.main import main
+
+    assert main(["train", "--algo", "a2c", "--env", "KitchenMicrowave-v0", "-f", str(tmp_path)]) == 2
+    assert "available" in capsys.readouterr().err
+    assert main(["train", "--env", "CartPole-v1", "-f", str(tmp_path)]) == 2
+    assert "no entry for CartPole-v1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # unknown options are passed through only by `train`
+        main(["collect", "--bogus"])

@@ -158,11 +158,37 @@ def _run_extract(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------------
+# train
+# --------------------------------------------------------------------------------------------------
+
+
+def _add_train(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "train",
+        help="train an agent in skill space through RL Zoo (sac = SkiP's prior-regularised SAC)",
+        description="Run RL Zoo's trainer on a kitchen task with the packaged hyperparameters "
+        "(sb3_skip/zoo_configs). Arguments not listed here go to rl_zoo3.train unchanged "
+        "(-n STEPS, -f LOG_FOLDER, --seed S, -params k:v, --eval-freq, -optimize, ...).",
+    )
+    parser.add_argument("--algo", default="sac", help="sac (prior-regularised SAC), tqc, td3 or ppo")
+    parser.add_argument("--env", required=True, help="a kitchen task id, e.g. KitchenMicrowave-v0")
+    parser.add_argument("--skills", default=None, help="skill checkpoint; default: the embedded SkiP skills")
+    parser.set_defaults(func=_run_train, passthrough=True)
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from sb3_skip.zoo.train import train
+
+    train(args.algo, args.env, args.skills, args.extra)
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
 # Entry point
 # --------------------------------------------------------------------------------------------------
 
 #: Functions that register one subcommand each, in the order ``--help`` lists them.
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect, _add_extract)
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect, _add_extract, _add_train)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,7 +211,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     :return: the exit code (0 on success, 2 on a usage or input error)
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "passthrough", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args.extra = extra
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
