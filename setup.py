@@ -34,6 +34,7 @@ setup(
         "rich",
         "tensorboard",
         "rl_zoo3>=2.3,<3",
+        "imageio-ffmpeg",
     ],
     extras_require={
         "test": [

@@ -184,11 +184,54 @@ def _run_train(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------------
+# evaluate
+# --------------------------------------------------------------------------------------------------
+
+
+def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "evaluate",
+        help="run a saved agent for N episodes, print the success table, optionally write a video",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--model", required=True, help="saved agent (.zip), e.g. logs/sac/KitchenMicrowave-v0_1/KitchenMicrowave-v0.zip")
+    parser.add_argument("--env", required=True, help="the kitchen task id it was trained on")
+    parser.add_argument("--algo", default="sac", help="zoo algorithm name it was trained with")
+    parser.add_argument("--skills", default=None, help="skill checkpoint; default: the one in the run's config.yml")
+    parser.add_argument("--episodes", type=_positive_int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--deterministic", action="store_true", help="use the policy's mean action")
+    parser.add_argument("--video", default=None, help="also write an MP4 of the first episode here")
+    parser.set_defaults(func=_run_evaluate)
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sb3_skip.evaluation import evaluate, load_agent, make_eval_env, skills_from_run, task_code, write_video
+
+    model = load_agent(args.model, args.algo)
+    skill_space, skills = skills_from_run(args.model)
+    env, _ = make_eval_env(args.env, skill_space, args.skills or skills)
+    result = evaluate(model, env, args.episodes, seed=args.seed, deterministic=args.deterministic)
+    print(f"| task | episodes | mean subtasks completed | task success | mean return |")
+    print(f"|---|---|---|---|---|")
+    print(f"| {task_code(args.env)} | {args.episodes} | {np.mean(result.subtasks):.2f} | "
+          f"{np.mean(result.successes):.0%} | {np.mean(result.returns):.2f} |")
+    if args.video:
+        env, recorder = make_eval_env(args.env, skill_space, args.skills or skills, render=True)
+        evaluate(model, env, 1, seed=args.seed, deterministic=args.deterministic)
+        env.close()  # free the EGL context now, not during interpreter shutdown
+        print(f"wrote {write_video(recorder.frames, args.video)} ({len(recorder.frames)} frames)")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
 # Entry point
 # --------------------------------------------------------------------------------------------------
 
 #: Functions that register one subcommand each, in the order ``--help`` lists them.
-COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect, _add_extract, _add_train)
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_add_collect, _add_extract, _add_train, _add_evaluate)
 
 
 def build_parser() -> argparse.ArgumentParser:

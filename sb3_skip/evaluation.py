@@ -1,0 +1,138 @@
+"""Evaluate a trained agent on a kitchen task: success table and an optional headless video."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+
+from sb3_skip.envs.kitchen import TASKS
+from sb3_skip.wrappers.skill_env import SkillEnv
+
+#: Fast offscreen rendering: no shadows, no multisampling (about 44 ms instead of 0.6 s a frame).
+VIDEO_SIZE = 256
+
+
+def load_agent(path: str | os.PathLike, algo: str = "sac"):
+    """Load a saved SB3 model with the algorithm class the zoo uses for ``algo``."""
+    from rl_zoo3.utils import ALGOS
+
+    from sb3_skip.zoo.train import register_zoo_algorithms
+
+    register_zoo_algorithms()
+    if algo not in ALGOS:
+        raise ValueError(f"Unknown --algo {algo}; known: {sorted(ALGOS)}.")
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"No saved agent at {path}.")
+    return ALGOS[algo].load(path, device="cpu")
+
+
+def skills_from_run(model_path: str | os.PathLike) -> tuple[bool, str | None]:
+    """Whether a zoo run acted in skill space, and with which skills, from its saved config.yml."""
+    model_path = Path(model_path)
+    for config in (model_path.parent / model_path.stem / "config.yml", *model_path.parent.glob("*/config.yml")):
+        if config.is_file():
+            with open(config) as f:
+                items = dict(yaml.load(f, Loader=yaml.UnsafeLoader))
+            for wrapper in items.get("env_wrapper") or []:
+                for name, kwargs in wrapper.items():
+                    if name.endswith("SkillEnv"):
+                        return True, (kwargs or {}).get("skills")
+            return False, None
+    return True, None
+
+
+class FrameRecorder(gym.Wrapper):
+    """Keeps a rendered frame after every (atomic) step; place it under the skill env."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.frames: list[np.ndarray] = []
+        self._fast = False
+
+    def _render(self) -> None:
+        if not self._fast:
+            import mujoco
+
+            renderer = self.env.unwrapped.robot_env.mujoco_renderer
+            viewer = renderer._get_viewer("rgb_array")
+            viewer.scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            viewer.scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+            self._fast = True
+        self.frames.append(self.env.render())
+
+    def reset(self, **kwargs: Any):
+        out = self.env.reset(**kwargs)
+        self._render()
+        return out
+
+    def step(self, action):
+        out = self.env.step(action)
+        self._render()
+        return out
+
+
+@dataclass
+class EvaluationResult:
+    """Outcome of an evaluation.
+
+    :param subtasks: ordered subtasks completed in each episode
+    :param successes: whether each episode completed the whole task
+    :param returns: episode returns
+    """
+
+    subtasks: list[int]
+    successes: list[bool]
+    returns: list[float]
+
+
+def make_eval_env(env_id: str, skill_space: bool, skills: str | None, render: bool = False) -> tuple[gym.Env, FrameRecorder | None]:
+    """The task env as the agent saw it (inside a skill env when it acted in skill space)."""
+    kwargs = {"render_mode": "rgb_array", "width": VIDEO_SIZE, "height": VIDEO_SIZE} if render else {}
+    if render:
+        import mujoco  # noqa: F401  (MUJOCO_GL must be set before this import; the CLI does)
+    env = gym.make(env_id, **kwargs)
+    recorder = None
+    if render:
+        env = recorder = FrameRecorder(env)
+    if skill_space:
+        env = SkillEnv(env, skills)
+    return env, recorder
+
+
+def evaluate(model, env: gym.Env, episodes: int, seed: int = 0, deterministic: bool = False) -> EvaluationResult:
+    """Run ``episodes`` episodes of a model (stochastic actions unless ``deterministic``)."""
+    result = EvaluationResult([], [], [])
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        total, done, info = 0.0, False, {}
+        while not done:
+            action, _ = model.predict(obs, deterministic=deterministic)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
+            done = terminated or truncated
+        result.subtasks.append(int(info.get("subtasks_completed", 0)))
+        result.successes.append(bool(info.get("is_success", False)))
+        result.returns.append(total)
+    return result
+
+
+def write_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 12) -> Path:
+    """Write frames as an H.264 MP4 (through imageio's ffmpeg)."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimwrite(path, frames, fps=fps, codec="libx264", macro_block_size=1)
+    return path
+
+
+def task_code(env_id: str) -> str:
+    """The paper's short name of a registered task id (or the id itself)."""
+    return next((task.code for task in TASKS.values() if task.env_id == env_id), env_id)

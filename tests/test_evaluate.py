@@ -1,0 +1,26 @@
+"""`sb3-skip evaluate`: the success table and a headless MP4 of an episode."""
+
+import imageio.v2 as imageio
+
+from sb3_skip.algos import PriorSAC
+from sb3_skip.envs import make_kitchen_task
+from sb3_skip.wrappers import SkillEnv
+
+
+def test_evaluate_prints_the_table_and_writes_a_video(tmp_path, capsys):
+    from sb3_skip.cli.main import main
+
+    model = PriorSAC("PriorSACPolicy", SkillEnv(make_kitchen_task("m")), seed=0, buffer_size=100,
+                     policy_kwargs=dict(net_arch=[32, 32]))
+    model.save(tmp_path / "agent.zip")
+    video = tmp_path / "episode.mp4"
+    argv = ["evaluate", "--model", str(tmp_path / "agent.zip"), "--env", "KitchenMicrowave-v0", "--episodes", "2",
+            "--video", str(video)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| m | 2 |" in out and "wrote" in out
+    reader = imageio.get_reader(video)
+    assert reader.get_meta_data()["codec"] == "h264"
+    assert reader.count_frames() == 101  # reset + 100 env steps of the microwave task
+    assert reader.get_data(0).shape == (256, 256, 3)
+    assert main(["evaluate", "--model", str(tmp_path / "missing.zip"), "--env", "KitchenMicrowave-v0"]) == 2
