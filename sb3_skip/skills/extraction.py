@@ -129,7 +129,9 @@ class SkillExtractor:
         weights = self.window_weights(states, actions)
         self.model.train()
         terms = self.model.losses(self.normalizer(states), actions)
-        loss = (weights * self.model.window_loss(terms)).mean()
+        # A weighted mean: the step size does not shrink with the share of low-weight windows in
+        # the batch (a plain mean of w * loss would halve it on half-noisy data).
+        loss = (weights * self.model.window_loss(terms)).sum() / weights.sum().clamp_min(1e-8)
         self.optimizer.zero_grad()
         loss.backward()
         self.optimizer.step()
