@@ -48,12 +48,12 @@ class SkillDecoder:
         self._z = th.as_tensor(z, dtype=th.float32).reshape(1, -1)
         self._planned = th.tanh(self.model.decoder.rollout(self._z, self.horizon))[0].numpy() if self.open_loop else None
 
-    @th.no_grad()
     def action(self, obs: np.ndarray, step: int) -> np.ndarray:
         """The action of the running skill at its ``step``-th env step."""
         if self._planned is not None:
             return self._planned[step]
-        return self.model.decoder.act(self._state(obs), self._z)[0].numpy()
+        with th.inference_mode():
+            return self.model.decoder.act(self._state(obs), self._z)[0].numpy()
 
 
 @dataclass

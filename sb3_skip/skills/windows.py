@@ -35,8 +35,14 @@ class StateNormalizer:
 
     def __call__(self, states: th.Tensor) -> th.Tensor:
         """Normalise a tensor of states (any leading shape)."""
-        mean = th.as_tensor(self.mean, dtype=states.dtype, device=states.device)
-        std = th.as_tensor(self.std, dtype=states.dtype, device=states.device)
+        key = (states.dtype, states.device)
+        cache = self.__dict__.setdefault("_tensors", {})
+        if key not in cache:  # converted once: this runs at every step of a skill env
+            cache[key] = (
+                th.as_tensor(self.mean, dtype=states.dtype, device=states.device),
+                th.as_tensor(self.std, dtype=states.dtype, device=states.device),
+            )
+        mean, std = cache[key]
         return th.clamp((states - mean) / std, -self.clip, self.clip)
 
     def state_dict(self) -> dict:

@@ -151,6 +151,12 @@ class PriorSACPolicy(SACPolicy):
         where it may predict its minimum std, cannot blow the divergence up.
         """
         mean_pi, log_std_pi, _ = self.actor.get_action_dist_params(obs)
+        return self.divergence_from_params(obs, mean_pi, log_std_pi, kl_cap, prior_std_floor)
+
+    def divergence_from_params(
+        self, obs: th.Tensor, mean_pi: th.Tensor, log_std_pi: th.Tensor, kl_cap: float, prior_std_floor: float
+    ) -> th.Tensor:
+        """:meth:`divergence` for actor parameters already computed on ``obs``."""
         mean_p, log_std_p = self.prior(obs)
         floor = math.log(prior_std_floor) - self.prior.log_scale
         log_std_p = th.maximum(log_std_p, floor)

@@ -106,9 +106,12 @@ class PriorSAC(SAC):
             return self.policy.unscale_action(scaled), scaled
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
-    def divergence(self, obs: th.Tensor) -> th.Tensor:
-        """D(s) per state, shape (B, 1)."""
-        return self.policy.divergence(obs, self.kl_cap, self.prior_std_floor).reshape(-1, 1)
+    def act_and_diverge(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Reparameterised actions a~pi(.|s) and D(s) (shape (B, 1)) from one actor pass."""
+        mean, log_std, _ = self.actor.get_action_dist_params(obs)
+        actions, _ = self.actor.action_dist.log_prob_from_params(mean, log_std)
+        divergence = self.policy.divergence_from_params(obs, mean, log_std, self.kl_cap, self.prior_std_floor)
+        return actions, divergence.reshape(-1, 1)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)
@@ -120,8 +123,7 @@ class PriorSAC(SAC):
         for gradient_step in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             discounts = data.discounts if data.discounts is not None else self.gamma
-            actions_pi, _ = self.actor.action_log_prob(data.observations)
-            divergence = self.divergence(data.observations)
+            actions_pi, divergence = self.act_and_diverge(data.observations)
             alpha = th.exp(self.log_alpha.detach())
             alphas.append(alpha.item())
             divergences.append(divergence.mean().item())
@@ -134,9 +136,9 @@ class PriorSAC(SAC):
                 alpha_losses.append(alpha_loss.item())
 
             with th.no_grad():
-                next_actions, _ = self.actor.action_log_prob(data.next_observations)
+                next_actions, next_divergence = self.act_and_diverge(data.next_observations)
                 next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
-                next_q = th.min(next_q, dim=1, keepdim=True)[0] - alpha * self.divergence(data.next_observations)
+                next_q = th.min(next_q, dim=1, keepdim=True)[0] - alpha * next_divergence
                 target_q = data.rewards + (1 - data.dones) * discounts * next_q
             current_q = self.critic(data.observations, data.actions)
             critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
