@@ -73,3 +73,20 @@ def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
     model = _model(skills, target_divergence=0.0, learning_starts=10)
     model.learn(total_timesteps=40)
     assert model.log_alpha.item() > 0.0  # started at log(1) = 0; divergence > target raises alpha
+
+
+def test_a_flat_behaviour_prior_regularises_sac_in_the_atomic_action_space():
+    th.manual_seed(0)
+    config = SkillModelConfig(obs_dim=59, action_dim=9, kind="flat")
+    flat = SkillCheckpoint(config, build_model(config).eval(), StateNormalizer(mean=np.zeros(59), std=np.ones(59)))
+    model = PriorSAC("PriorSACPolicy", FakeKitchen(episode_steps=30), skills=flat, learning_starts=20, batch_size=16,
+                     buffer_size=200, seed=0, policy_kwargs=dict(net_arch=[32, 32]), target_divergence=1.0)
+    assert model.action_space.shape == (9,)
+    obs = th.randn(8, 59)
+    with th.no_grad():
+        assert model.policy.divergence(obs, 50.0, 1e-6).abs().max() < 1e-6  # the actor starts as the prior
+        mean_prior, _ = flat.model(obs)
+        mean_actor, _, _ = model.policy.actor.get_action_dist_params(obs)
+    th.testing.assert_close(mean_actor, mean_prior)  # scale 1: pre-tanh actions
+    model.learn(total_timesteps=40)
+    assert model._n_updates > 0
