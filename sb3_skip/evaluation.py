@@ -14,7 +14,7 @@ import yaml
 from sb3_skip.envs.kitchen import TASKS
 from sb3_skip.wrappers.skill_env import SkillEnv
 
-#: Fast offscreen rendering: no shadows, no multisampling (about 44 ms instead of 0.6 s a frame).
+#: Video frame size; frames are rendered without shadows or reflections (see FrameRecorder).
 VIDEO_SIZE = 256
 
 
@@ -49,7 +49,10 @@ def skills_from_run(model_path: str | os.PathLike) -> tuple[bool, str | None]:
 
 
 class FrameRecorder(gym.Wrapper):
-    """Keeps a rendered frame after every (atomic) step; place it under the skill env."""
+    """Keeps a rendered frame after every (atomic) step; place it under the skill env.
+
+    Rendering uses fast settings: no multisampling, shadows or reflections.
+    """
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
@@ -60,6 +63,8 @@ class FrameRecorder(gym.Wrapper):
         if not self._fast:
             import mujoco
 
+            # Before the offscreen context exists: no multisampling buffer.
+            self.env.unwrapped.model.vis.quality.offsamples = 0
             renderer = self.env.unwrapped.robot_env.mujoco_renderer
             viewer = renderer._get_viewer("rgb_array")
             viewer.scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
@@ -95,8 +100,6 @@ class EvaluationResult:
 def make_eval_env(env_id: str, skill_space: bool, skills: str | None, render: bool = False) -> tuple[gym.Env, FrameRecorder | None]:
     """The task env as the agent saw it (inside a skill env when it acted in skill space)."""
     kwargs = {"render_mode": "rgb_array", "width": VIDEO_SIZE, "height": VIDEO_SIZE} if render else {}
-    if render:
-        import mujoco  # noqa: F401  (MUJOCO_GL must be set before this import; the CLI does)
     env = gym.make(env_id, **kwargs)
     recorder = None
     if render:

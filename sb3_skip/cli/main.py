@@ -214,8 +214,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     skill_space, skills = skills_from_run(args.model)
     env, _ = make_eval_env(args.env, skill_space, args.skills or skills)
     result = evaluate(model, env, args.episodes, seed=args.seed, deterministic=args.deterministic)
-    print(f"| task | episodes | mean subtasks completed | task success | mean return |")
-    print(f"|---|---|---|---|---|")
+    print("| task | episodes | mean subtasks completed | task success | mean return |")
+    print("|---|---|---|---|---|")
     print(f"| {task_code(args.env)} | {args.episodes} | {np.mean(result.subtasks):.2f} | "
           f"{np.mean(result.successes):.0%} | {np.mean(result.returns):.2f} |")
     if args.video:
