@@ -50,6 +50,8 @@ setup(
             "httpx",
             "playwright",
         ],
+        # `sb3-skip benchmark --ray-address ...`: the grid on a Ray cluster.
+        "ray": ["ray>=2.9"],
     },
     entry_points={"console_scripts": ["sb3-skip=sb3_skip.cli.main:main"]},
     license="MIT",

@@ -1,0 +1,226 @@
+"""The benchmark grid: methods, tasks, profiles, and the one ``sb3-skip train`` command of a run.
+
+Wang et al., "Skill Preferences" (SkiP), CoRL 2021, section 5 (Figure 3 and the ablations): SkiP,
+SkiP with 3x labels, SkiP without feedback in extraction, SkiP with a learned sparse reward,
+the flat prior, atomic preferences (PEBBLE) and the SPiRL oracle on six kitchen tasks.
+
+Every run of the grid is the same ``sb3-skip train`` a user would type (RL Zoo underneath); a
+method only chooses the algorithm, the skill checkpoint and the reward source. Budgets count env
+steps; skill-space methods get ``env_steps / H`` agent steps.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from sb3_skip.envs.kitchen import TASKS
+
+#: Env steps per skill (agent) step of the skill-space methods.
+H = 10
+#: The skill (or behaviour-prior) checkpoints a method can use, by key; see :func:`skill_sources`.
+SKILL_KEYS = ("skip", "none", "oracle", "flat")
+
+
+@dataclass(frozen=True)
+class Method:
+    """One line of the paper's figures.
+
+    :param name: identifier used in run ids and on the command line
+    :param label: name in plots and tables
+    :param algo: the ``sb3-skip train --algo``
+    :param skills: key of the skill checkpoint (:data:`SKILL_KEYS`), or None for none
+    :param reward: ``true``, ``preferences`` or ``sparse`` (``sb3-skip train --reward``)
+    :param label_factor: label budget (and query batch) multiplier over the profile's
+    :param atomic: acts in the atomic action space (agent step = env step) rather than in skill space
+    :param needs_dataset: the run reads the offline dataset itself (behaviour-cloning pre-training)
+    """
+
+    name: str
+    label: str
+    algo: str
+    skills: str | None
+    reward: str
+    label_factor: int = 1
+    atomic: bool = False
+    needs_dataset: bool = False
+
+    @property
+    def steps_per_agent_step(self) -> int:
+        return 1 if self.atomic else H
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("skip", "SkiP", "sac", "skip", "preferences"),
+        Method("skip-3x", "SkiP 3x labels", "sac", "skip", "preferences", label_factor=3),
+        Method("skip-no-feedback", "SkiP w/o extraction feedback", "sac", "none", "preferences"),
+        Method("skip-sparse", "SkiP + learned sparse reward", "sac", "skip", "sparse"),
+        Method("flat-prior", "flat prior (true reward)", "flat_sac", "flat", "true", atomic=True),
+        Method("atomic-pref", "atomic preferences (PEBBLE)", "atomic_sac", None, "preferences",
+               atomic=True, needs_dataset=True),
+        Method("oracle", "SPiRL oracle (true reward)", "sac", "oracle", "true"),
+    )
+}
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A grid and its budget.
+
+    :param name: ``quick`` or ``paper``
+    :param methods: method names (keys of :data:`METHODS`)
+    :param tasks: task codes (``m``, ``k``, ``mk``, ``kb``, ``mkb``, ``kbc``)
+    :param seeds: seeds per method and task
+    :param env_steps: training budget of every run, in env steps
+    :param label_budget: execution labels of a preference run (times the method's ``label_factor``)
+    :param query_batch: queries per session (times ``label_factor``)
+    :param eval_every: env steps between evaluations
+    :param eval_episodes: deterministic evaluation episodes per evaluation
+    :param note: how the budget was chosen (goes into docs/results.md)
+    """
+
+    name: str
+    methods: tuple[str, ...]
+    tasks: tuple[str, ...]
+    seeds: tuple[int, ...]
+    env_steps: int
+    label_budget: int = 1000
+    query_batch: int = 128
+    eval_every: int = 10_000
+    eval_episodes: int = 10
+    note: str = ""
+
+
+PROFILES: dict[str, Profile] = {
+    "quick": Profile(
+        "quick",
+        methods=("skip", "skip-no-feedback", "oracle"),
+        tasks=("m", "k"),
+        seeds=(0,),
+        env_steps=100_000,
+        note="100k env steps per run (the first 50k are the prior warm-up of the skill-space SAC): "
+        "six runs of about 15-25 minutes, two at a time on a 2-core machine, about an hour.",
+    ),
+    "paper": Profile(
+        "paper",
+        methods=tuple(METHODS),
+        tasks=tuple(TASKS),
+        seeds=(0, 1, 2),
+        env_steps=1_500_000,
+        label_budget=1000,
+        note="The paper's budget: 1.5M env steps per run and 1,000 execution labels (3,000 for SkiP 3x). "
+        "On a 2-core machine one run takes about 4-5 hours (about 6k env steps per minute per core).",
+    ),
+}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One cell of the grid: a method on a task with a seed and a budget.
+
+    :param method: method name
+    :param task: task code
+    :param seed: seed
+    :param env_steps: budget in env steps
+    :param label_budget: execution labels (preference / sparse runs; already multiplied)
+    :param query_batch: queries per session (already multiplied)
+    :param eval_every: env steps between evaluations
+    :param eval_episodes: episodes per evaluation
+    """
+
+    method: str
+    task: str
+    seed: int
+    env_steps: int
+    label_budget: int = 1000
+    query_batch: int = 128
+    eval_every: int = 10_000
+    eval_episodes: int = 10
+    extra: tuple[str, ...] = field(default=())
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.method}__{self.task}__seed{self.seed}"
+
+    @property
+    def env_id(self) -> str:
+        return TASKS[self.task].env_id
+
+    def to_dict(self) -> dict:
+        return {**asdict(self), "extra": list(self.extra)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RunSpec":
+        return cls(**{**data, "extra": tuple(data.get("extra", ()))})
+
+
+def build_grid(profile: Profile, methods: list[str] | None = None, tasks: list[str] | None = None,
+               seeds: list[int] | None = None, env_steps: int | None = None) -> list[RunSpec]:
+    """The runs of a profile, optionally narrowed (``methods`` / ``tasks`` / ``seeds``) or resized.
+
+    :return: run specs, ordered task by task, seed by seed, method by method (so a partly finished
+        grid has whole comparisons first)
+    """
+    methods = list(methods or profile.methods)
+    tasks = list(tasks or profile.tasks)
+    seeds = list(profile.seeds if seeds is None else seeds)
+    for name in methods:
+        if name not in METHODS:
+            raise ValueError(f"Unknown method {name!r}; valid: {sorted(METHODS)}.")
+    for code in tasks:
+        if code not in TASKS:
+            raise ValueError(f"Unknown task {code!r}; valid: {list(TASKS)}.")
+    budget = env_steps or profile.env_steps
+    if budget < H:
+        raise ValueError(f"A run needs at least {H} env steps, got {budget}.")
+    runs = []
+    for code in tasks:
+        for seed in seeds:
+            for name in methods:
+                factor = METHODS[name].label_factor
+                runs.append(RunSpec(name, code, seed, budget, profile.label_budget * factor,
+                                    profile.query_batch * factor, profile.eval_every, profile.eval_episodes))
+    return runs
+
+
+def train_command(spec: RunSpec, log_folder: str | Path, skills: str | None,
+                  dataset: str | None = None) -> list[str]:
+    """The ``sb3-skip train`` arguments (after ``sb3-skip``) of one run.
+
+    :param spec: the run
+    :param log_folder: the zoo's ``-f``
+    :param skills: the checkpoint for the method's skill key (None: the embedded default skills, or
+        none for a method without skills)
+    :param dataset: the offline dataset, for methods that pre-train on it
+    """
+    method = METHODS[spec.method]
+    scale = method.steps_per_agent_step
+    agent_steps = max(1, spec.env_steps // scale)
+    eval_freq = max(1, spec.eval_every // scale)
+    args = ["train", "--algo", method.algo, "--env", spec.env_id, "--reward", method.reward]
+    if skills is not None:
+        args += ["--skills", str(skills)]
+    if method.reward != "true":
+        args += ["--teacher", "scripted", "--label-budget", str(spec.label_budget),
+                 "--query-batch", str(spec.query_batch)]
+    if method.needs_dataset:
+        if dataset is None:
+            raise ValueError(f"Method {spec.method} pre-trains on the offline dataset: pass --dataset.")
+        args += ["--bc-dataset", str(dataset)]
+    args += ["-n", str(agent_steps), "-f", str(log_folder), "--seed", str(spec.seed),
+             "--eval-freq", str(eval_freq), "--eval-episodes", str(spec.eval_episodes), "--num-threads", "1",
+             *spec.extra]
+    return args
+
+
+_SAFE = re.compile(r"^[A-Za-z0-9_.+-]+$")
+
+
+def check_run_id(run_id: str) -> str:
+    """Reject run ids that could escape the results folder."""
+    if not _SAFE.match(run_id):
+        raise ValueError(f"Invalid run id {run_id!r}.")
+    return run_id

@@ -1,0 +1,182 @@
+"""Running the grid: each run is one ``sb3-skip train`` process; a local process pool or Ray.
+
+A run's outputs (the zoo's log folder, ``train.log``) stay in its folder of the results store; when
+the process exits cleanly its evaluation curve, training-episode curve and labels used are read
+back (:func:`read_run`) and written as the run's ``result.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from sb3_skip.benchmark.grid import METHODS, RunSpec, train_command
+from sb3_skip.benchmark.store import ResultsStore
+
+#: Folder of a run's zoo outputs (``-f``), inside the run folder.
+ZOO_FOLDER = "zoo"
+
+
+def _zoo_run_folder(run_dir: Path, spec: RunSpec) -> Path:
+    method = METHODS[spec.method]
+    found = sorted((run_dir / ZOO_FOLDER / method.algo).glob(f"{spec.env_id}_*"))
+    if not found:
+        raise FileNotFoundError(f"No zoo run folder under {run_dir / ZOO_FOLDER / method.algo}; see {run_dir / 'train.log'}.")
+    return found[-1]
+
+
+def _training_curve(monitor_csv: Path) -> dict[str, list[float]]:
+    """Training episodes (stochastic policy, true task reward as the Monitor under the wrappers saw it)."""
+    steps, subtasks, success = [], [], []
+    total = 0
+    with open(monitor_csv) as f:
+        next(f)  # the Monitor's JSON header
+        for row in csv.DictReader(f):
+            total += int(float(row["l"]))
+            steps.append(total)
+            subtasks.append(float(row.get("subtasks_completed") or row["r"]))
+            success.append(float(row.get("is_success", "False") == "True"))
+    return {"env_steps": steps, "subtasks": subtasks, "success": success}
+
+
+def _labels_used(run_dir: Path) -> int | None:
+    """Answered queries in the run's preference store(s); None for a run without a teacher."""
+    stores = sorted(run_dir.rglob("preferences.db"))
+    if not stores:
+        return None
+    from sb3_skip.preferences.store import PreferenceStore
+
+    return int(sum(PreferenceStore(path).counts()["answered"] for path in stores))
+
+
+def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
+    """The curves and final numbers of a finished run, from the zoo's files.
+
+    Evaluation: the zoo's ``evaluations.npz`` (deterministic policy; its returns are the true task
+    reward, since the zoo reads the Monitor that sits under every wrapper, also in preference runs).
+    """
+    zoo_dir = _zoo_run_folder(run_dir, spec)
+    scale = METHODS[spec.method].steps_per_agent_step
+    evaluation: dict[str, list[float]] = {"env_steps": [], "subtasks": [], "success": []}
+    path = zoo_dir / "evaluations.npz"
+    if path.is_file():
+        data = np.load(path)
+        evaluation = {
+            "env_steps": [int(t) * scale for t in data["timesteps"]],
+            "subtasks": [float(r) for r in data["results"].mean(axis=1)],
+            "success": [float(s) for s in data["successes"].mean(axis=1)] if len(data["successes"]) else [],
+        }
+    monitors = sorted(zoo_dir.glob("*.monitor.csv"))
+    training = _training_curve(monitors[0]) if monitors else {"env_steps": [], "subtasks": [], "success": []}
+    last = evaluation["subtasks"][-3:]
+    last_success = evaluation["success"][-3:]
+    return {
+        "zoo_dir": str(zoo_dir.relative_to(run_dir)),
+        "eval": evaluation,
+        "train": training,
+        "final_subtasks": float(np.mean(last)) if last else None,
+        "final_success": float(np.mean(last_success)) if last_success else None,
+        "best_success": max(evaluation["success"]) if evaluation["success"] else None,
+        "labels_used": _labels_used(run_dir),
+    }
+
+
+def run_one(spec_dict: dict[str, Any], root: str, skills: dict[str, str | None], dataset: str | None,
+            command: list[str] | None = None) -> dict[str, Any]:
+    """Run one grid cell to the end and record its result (also what a Ray task calls).
+
+    :param spec_dict: :meth:`RunSpec.to_dict`
+    :param root: the results store's folder (shared by every worker)
+    :param skills: checkpoint path per skill key (None = embedded default)
+    :param dataset: offline dataset for methods that need it
+    :param command: the executable prefix (default: this Python's ``-m sb3_skip.cli.main``)
+    :return: the run's result (also written to ``result.json``), or ``{"error": ...}`` when it failed
+    """
+    spec = RunSpec.from_dict(spec_dict)
+    store = ResultsStore(root)
+    run_dir = store.start(spec)
+    method = METHODS[spec.method]
+    args = train_command(spec, run_dir / ZOO_FOLDER, skills.get(method.skills) if method.skills else None, dataset)
+    argv = [*(command or [sys.executable, "-m", "sb3_skip.cli.main"]), *args]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    start = time.time()
+    with open(run_dir / "train.log", "w") as log:
+        log.write(" ".join(argv) + "\n")
+        log.flush()
+        rc = subprocess.call(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run_dir)
+    wall = time.time() - start
+    if rc != 0:
+        return {"run_id": spec.run_id, "error": f"exit status {rc}; see {run_dir / 'train.log'}", "wall_s": wall}
+    result = {"run_id": spec.run_id, "command": ["sb3-skip", *args], "wall_s": round(wall, 1),
+              **read_run(run_dir, spec)}
+    store.finish(spec, result)
+    return result
+
+
+def run_grid(specs: Iterable[RunSpec], root: str | Path, skills: dict[str, str | None], dataset: str | None = None,
+             workers: int = 1, ray_address: str | None = None, command: list[str] | None = None,
+             report: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Run every unfinished run of ``specs``; finished ones are skipped.
+
+    :param specs: the grid
+    :param root: results store folder
+    :param skills: checkpoint path per skill key
+    :param dataset: offline dataset (for the methods that pre-train on it)
+    :param workers: runs at once (local process pool; each run is its own process with one torch thread)
+    :param ray_address: run on this Ray cluster instead (one run per Ray task, 1 CPU each); the
+        results folder must be on storage every node sees
+    :param command: executable prefix of ``sb3-skip`` (tests)
+    :param report: where progress lines go
+    :return: the results of the runs done now (errors included)
+    """
+    store = ResultsStore(root)
+    specs = list(specs)
+    todo = [s for s in specs if not store.is_finished(s)]
+    report(f"benchmark: {len(specs) - len(todo)} of {len(specs)} runs already finished, {len(todo)} to run")
+    root = str(Path(root).resolve())
+    if ray_address is not None:
+        return _run_on_ray(todo, root, skills, dataset, ray_address, command, report)
+    results = []
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        futures = {pool.submit(run_one, s.to_dict(), root, skills, dataset, command): s for s in todo}
+        for future in as_completed(futures):
+            result = future.result()
+            results.append(result)
+            report(_progress_line(result, len(results), len(todo)))
+    return results
+
+
+def _progress_line(result: dict[str, Any], done: int, total: int) -> str:
+    if "error" in result:
+        return f"[{done}/{total}] {result['run_id']} FAILED: {result['error']}"
+    success = result.get("final_success")
+    shown = "n/a" if success is None else f"{success:.0%}"
+    return (f"[{done}/{total}] {result['run_id']}: final success {shown}, "
+            f"labels {result.get('labels_used')}, {result['wall_s'] / 60:.1f} min")
+
+
+def _run_on_ray(todo: list[RunSpec], root: str, skills: dict[str, str | None], dataset: str | None,
+                address: str, command: list[str] | None, report: Callable[[str], None]) -> list[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError as e:
+        raise ValueError('--ray-address needs Ray: pip install "sb3-skip[ray]" (or pip install ray).') from e
+    ray.init(address=address)
+    remote = ray.remote(num_cpus=1)(run_one)
+    pending = {remote.remote(s.to_dict(), root, skills, dataset, command): s for s in todo}
+    results = []
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        for ref in ready:
+            pending.pop(ref)
+            results.append(ray.get(ref))
+            report(_progress_line(results[-1], len(results), len(todo)))
+    return results

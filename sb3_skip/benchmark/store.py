@@ -1,0 +1,66 @@
+"""The results store of a benchmark: one folder per run, a run counts as finished only when its
+``result.json`` exists (written atomically, last).
+
+A later ``sb3-skip benchmark`` with the same ``--out`` skips finished runs; a run folder without a
+result (the process was killed, the machine went down) is removed and the run starts again from
+scratch, so no half-written zoo folder is ever mixed into the results.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from sb3_skip.benchmark.grid import RunSpec, check_run_id
+from sb3_skip.atomic import atomic_write_bytes
+
+RESULT_FILE = "result.json"
+SPEC_FILE = "spec.json"
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (temporary file, fsync, rename)."""
+    atomic_write_bytes((json.dumps(data, indent=1, sort_keys=True) + "\n").encode(), path)
+
+
+class ResultsStore:
+    """Run folders under ``<root>/runs/<run_id>/``.
+
+    :param root: the benchmark's output folder (``--out``)
+    """
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.runs_dir = self.root / "runs"
+        self.runs_dir.mkdir(parents=True, exist_ok=True)
+
+    def run_dir(self, run_id: str) -> Path:
+        return self.runs_dir / check_run_id(run_id)
+
+    def is_finished(self, spec: RunSpec) -> bool:
+        return (self.run_dir(spec.run_id) / RESULT_FILE).is_file()
+
+    def start(self, spec: RunSpec) -> Path:
+        """A clean folder for a run that is not finished (leftovers of a killed attempt are removed)."""
+        folder = self.run_dir(spec.run_id)
+        if (folder / RESULT_FILE).is_file():
+            raise FileExistsError(f"Run {spec.run_id} is already finished in {folder}.")
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        write_json(folder / SPEC_FILE, spec.to_dict())
+        return folder
+
+    def finish(self, spec: RunSpec, result: dict[str, Any]) -> None:
+        """Mark a run finished with its result (the last write of a run)."""
+        write_json(self.run_dir(spec.run_id) / RESULT_FILE, {"spec": spec.to_dict(), **result})
+
+    def results(self) -> list[dict[str, Any]]:
+        """Every finished run's result, in run-id order."""
+        out = []
+        for path in sorted(self.runs_dir.glob(f"*/{RESULT_FILE}")):
+            with open(path) as f:
+                out.append(json.load(f))
+        return out

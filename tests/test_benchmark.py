@@ -1,0 +1,155 @@
+"""The benchmark grid on a tiny grid: resume, aggregation, plot, report, and the commands it runs.
+
+The runs use a stand-in for ``sb3-skip train`` that writes what RL Zoo writes (``evaluations.npz``,
+a monitor CSV) with a known curve, so the tests take seconds; the command lines themselves are
+checked against the real ``sb3-skip`` parser.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from sb3_skip.benchmark import METHODS, PROFILES, ResultsStore, build_grid, run_benchmark, train_command
+from sb3_skip.benchmark.report import aggregate, check_claims
+from sb3_skip.benchmark.skills import prepare_skills
+from sb3_skip.cli.main import build_parser
+
+FAKE_TRAIN = textwrap.dedent(
+    """
+    import argparse, json, os, sys
+    from pathlib import Path
+    import numpy as np
+
+    p = argparse.ArgumentParser()
+    p.add_argument("cmd"); p.add_argument("--algo"); p.add_argument("--env"); p.add_argument("-n", type=int)
+    p.add_argument("-f"); p.add_argument("--seed", type=int); p.add_argument("--eval-freq", type=int)
+    args, _ = p.parse_known_args()
+    calls = Path(os.environ["FAKE_CALLS"])
+    with open(calls, "a") as f:
+        f.write(" ".join(sys.argv[1:]) + "\\n")
+    if os.environ.get("FAKE_FAIL") and os.environ["FAKE_FAIL"] in " ".join(sys.argv):
+        sys.exit(3)
+    run = Path(args.f) / args.algo / f"{args.env}_1"
+    run.mkdir(parents=True)
+    # A known curve: success rises with steps; the "skip" skills reach 1, the "none" skills stay at 0.
+    level = 0.0 if "skills-none" in " ".join(sys.argv) else 1.0
+    t = np.arange(1, args.n // args.eval_freq + 1) * args.eval_freq
+    frac = np.minimum(1.0, t / t[-1])[:, None] * np.ones((1, 4))
+    successes = (frac * level >= 0.5).astype(float)
+    np.savez(run / "evaluations.npz", timesteps=t, results=successes.copy(), successes=successes, ep_lengths=np.ones_like(successes))
+    with open(run / "0.monitor.csv", "w") as f:
+        f.write('#{"t_start": 0, "env_id": "x"}\\nr,l,t,is_success,subtasks_completed\\n')
+        for i in range(5):
+            f.write(f"{level},100,{i},{bool(level)},{int(level)}\\n")
+    """
+)
+
+
+@pytest.fixture()
+def fake(tmp_path, monkeypatch):
+    script = tmp_path / "fake_train.py"
+    script.write_text(FAKE_TRAIN)
+    calls = tmp_path / "calls.txt"
+    calls.touch()
+    monkeypatch.setenv("FAKE_CALLS", str(calls))
+    skills_dir = tmp_path / "skills"
+    skills_dir.mkdir()
+    for key in ("skip", "none", "oracle"):
+        (skills_dir / f"skills-{key}.pt").write_bytes(b"checkpoint")
+    return {"command": [sys.executable, str(script)], "calls": calls, "skills_dir": skills_dir}
+
+
+def _calls(fake) -> list[str]:
+    return fake["calls"].read_text().splitlines()
+
+
+def _run(tmp_path, fake, **kwargs):
+    return run_benchmark("quick", tmp_path / "results", workers=2, skills_dir=fake["skills_dir"],
+                         env_steps=20_000, command=fake["command"], report=lambda line: None, **kwargs)
+
+
+def test_resume_skips_finished_runs_and_restarts_killed_ones(tmp_path, fake, monkeypatch):
+    monkeypatch.setenv("FAKE_FAIL", "KitchenKettle-v0 --reward true")  # the k oracle run "dies"
+    _run(tmp_path, fake)
+    assert len(_calls(fake)) == 6
+    store = ResultsStore(tmp_path / "results")
+    assert len(store.results()) == 5
+    killed = store.run_dir("oracle__k__seed0")
+    assert killed.is_dir() and not (killed / "result.json").exists()
+    (killed / "stale.txt").write_text("half-written leftovers")
+
+    monkeypatch.delenv("FAKE_FAIL")
+    _run(tmp_path, fake)
+    calls = _calls(fake)
+    assert len(calls) == 7, "only the unfinished run is run again"
+    assert "KitchenKettle-v0" in calls[-1] and "skills-oracle" in calls[-1]
+    assert not (killed / "stale.txt").exists(), "a killed run restarts in a clean folder"
+    assert len(store.results()) == 6
+
+    _run(tmp_path, fake)
+    assert len(_calls(fake)) == 7, "a finished grid runs nothing"
+
+
+def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):
+    docs = tmp_path / "docs" / "results.md"
+    path = _run(tmp_path, fake, docs=docs)
+    out = tmp_path / "results"
+    png = out / "curves.png"
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = aggregate(ResultsStore(out).results())
+    final = {(row["task"], row["method"]): row["success"] for row in table}
+    assert final == {("m", "skip"): 1.0, ("m", "skip-no-feedback"): 0.0, ("m", "oracle"): 1.0,
+                     ("k", "skip"): 1.0, ("k", "skip-no-feedback"): 0.0, ("k", "oracle"): 1.0}
+    assert len((out / "results.csv").read_text().splitlines()) == 7
+    assert len((out / "curves.csv").read_text().splitlines()) == 1 + 6 * 2  # 2 evaluations per 20k-step run
+    text = path.read_text()
+    assert "| m | SkiP | 1 | 20,000 | 1.00 +- 0.00 | 100% +- 0% |" in text
+    assert "Without feedback in extraction no task is solved**: solved 0 of 2" in text and "holds" in text
+    assert docs.read_text().count("](../results/curves.png)") == 1
+    # Environment steps, not agent steps: skill-space runs evaluate every 1,000 agent steps = 10,000 env steps.
+    result = json.loads((out / "runs" / "skip__m__seed0" / "result.json").read_text())
+    assert result["eval"]["env_steps"] == [10_000, 20_000]
+
+
+def test_claims_are_checked_with_their_rules():
+    def row(task, method, subtasks, success):
+        return {"task": task, "method": method, "subtasks": subtasks, "success": success}
+
+    tasks = ["m", "k", "mk", "kb", "mkb", "kbc"]
+    table = [row(t, "skip", 1.0, 0.9) for t in tasks] + [row(t, "oracle", 1.0 if t != "kbc" else 3.0, 1.0) for t in tasks]
+    table += [row(t, "skip-no-feedback", 0.0, 0.0) for t in tasks[:5]] + [row("kbc", "skip-no-feedback", 3.0, 0.9)]
+    claims = dict(check_claims(table))
+    assert claims["SkiP matches the SPiRL oracle on 5 of 6 tasks"].endswith("; holds")
+    assert "kbc" not in claims["SkiP matches the SPiRL oracle on 5 of 6 tasks"].split("(")[1].split(";")[0]
+    assert claims["Without feedback in extraction no task is solved"].endswith("does not hold")
+
+
+def test_grid_commands_are_valid_sb3_skip_train_commands(tmp_path):
+    parser = build_parser()
+    profile = PROFILES["paper"]
+    specs = build_grid(profile, tasks=["mkb"], seeds=[1])
+    assert len(specs) == len(METHODS)
+    for spec in specs:
+        method = METHODS[spec.method]
+        argv = train_command(spec, tmp_path / "zoo", "skills.pt" if method.skills else None, "data/ds")
+        args, extra = parser.parse_known_args(argv)
+        assert args.command == "train" and args.env == "KitchenMicrowaveKettleBottomBurner-v0"
+        steps = int(extra[extra.index("-n") + 1])
+        assert steps * method.steps_per_agent_step == profile.env_steps
+        if method.reward != "true":
+            assert args.label_budget == 1000 * method.label_factor
+
+
+def test_bad_grid_input_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="Unknown method 'sac'"):
+        build_grid(PROFILES["quick"], methods=["sac"])
+    with pytest.raises(ValueError, match="Unknown task 'x'"):
+        build_grid(PROFILES["quick"], tasks=["x"])
+    with pytest.raises(ValueError, match="pass --dataset DIR"):
+        prepare_skills(["none"], tmp_path, None)
+    assert prepare_skills(["skip"], tmp_path, None) == {"skip": None}, "skip falls back to the embedded default"
