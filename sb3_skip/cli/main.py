@@ -170,12 +170,21 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         "(sb3_skip/zoo_configs). Arguments not listed here go to rl_zoo3.train unchanged "
         "(-n STEPS, -f LOG_FOLDER, --seed S, -params k:v, --eval-freq, -optimize, ...).",
     )
-    parser.add_argument("--algo", default="sac", help="sac (prior-regularised SAC), tqc, td3 or ppo")
+    parser.add_argument("--algo", default="sac",
+                        help="sac (prior-regularised SAC), tqc, td3 or ppo in skill space; the action-space baselines: "
+                        "flat_sac (SAC regularised toward a flat behaviour prior, --skills FLAT.pt) and atomic_sac "
+                        "(SB3 SAC, actor pre-trained by behaviour cloning with --bc-dataset)")
     parser.add_argument("--env", required=True, help="a kitchen task id, e.g. KitchenMicrowave-v0")
-    parser.add_argument("--skills", default=None, help="skill checkpoint; default: the embedded SkiP skills")
+    parser.add_argument("--skills", default=None, help="skill checkpoint; default: the embedded SkiP skills; for "
+                        "flat_sac the flat behaviour prior of `sb3-skip extract --model flat --expert-only --weighting none` (required)")
     parser.add_argument("--reward", choices=("true", "preferences"), default="true",
                         help="true: the task's reward; preferences: a reward learned from a teacher's preferences "
                         "over skill segments (SkiP), hyperparameters in zoo_configs/preferences.yml")
+    bc = parser.add_argument_group("behaviour-cloning pre-training (atomic_sac)")
+    bc.add_argument("--bc-dataset", default=None,
+                    help="dataset folder or Minari id whose expert transitions the actor is fitted to before RL")
+    bc.add_argument("--bc-steps", type=_non_negative_int, default=None,
+                    help="pre-training gradient steps (default: atomic_sac.yml's, 10000; 0 = none)")
     prefs = parser.add_argument_group("with --reward preferences")
     prefs.add_argument("--teacher", choices=PREFERENCE_TEACHERS, default=None,
                        help="scripted (= oracle) or a B-Pref noisy variant, or human (answers from the preference "
@@ -183,7 +192,8 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
     prefs.add_argument("--label-budget", type=_positive_int, default=None, help="total queries (default 1000)")
     prefs.add_argument("--query-batch", type=_positive_int, default=None, help="queries per session (default 128)")
     prefs.add_argument("--session-every", type=_positive_int, default=None,
-                       help="agent (skill) steps between query sessions (default 3333)")
+                       help="agent steps between query sessions: skill steps (default 3333), env steps for "
+                       "atomic_sac and flat_sac (default 33330)")
     prefs.add_argument("--sampling", choices=("uniform", "disagreement", "entropy"), default=None,
                        help="query selection (default disagreement)")
     prefs.add_argument("--min-answers", type=_positive_int, default=None,
@@ -215,14 +225,15 @@ def _run_train(args: argparse.Namespace) -> int:
         "state_dir": args.preference_dir,
     }
     given = [name for name, value in options.items() if value is not None]
+    bc = {"dataset": args.bc_dataset, "gradient_steps": args.bc_steps}
     if args.reward != "preferences":
         if given:
             flags = ", ".join("--" + ("preference-dir" if n == "state_dir" else n.replace("_", "-")) for n in given)
             raise ValueError(f"{flags} apply only with --reward preferences.")
-        train(args.algo, args.env, args.skills, args.extra)
+        train(args.algo, args.env, args.skills, args.extra, bc=bc)
     else:
         train(args.algo, args.env, args.skills, args.extra, reward="preferences",
-              preferences={k: v for k, v in options.items() if v is not None})
+              preferences={k: v for k, v in options.items() if v is not None}, bc=bc)
     return 0
 
 

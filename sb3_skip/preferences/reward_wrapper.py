@@ -4,7 +4,10 @@ Wang et al., "Skill Preferences" (SkiP), CoRL 2021 (RL on the reward learned fro
 skills); Lee, Smith, Abbeel, "PEBBLE", ICML 2021 (the reward model's mean as the RL reward); Lee et
 al., "B-Pref", NeurIPS 2021 D&B (simulated teachers need the true reward, the agent must not see it).
 
-The wrapper sits on the skill env. Each skill step is rewarded with the reward model's ensemble
+The wrapper sits on the skill env, or directly on the atomic kitchen env for the Atomic Preferences
+(PEBBLE) baseline, where "skill" below reads "atomic action": r(s, a), one transition per env step,
+and a segment's simulator states (one per env step) are all a labelling app needs. Each skill step
+is rewarded with the reward model's ensemble
 mean of r(s, z) for the state BEFORE the skill and the skill (the action, clipped to the action
 box), so a transition is stored in the replay buffer with the learned reward and no true reward
 ever reaches the agent; before any label the model is the randomly initialised one (the same
@@ -37,7 +40,7 @@ from sb3_skip.preferences.reward_model import RewardEnsemble
 class PreferenceRewardWrapper(gym.Wrapper):
     """Replace the reward with the learned r(s, z); the true reward moves to ``info["true_reward"]``.
 
-    :param env: a skill env (or any env with flat Box observations and actions)
+    :param env: a skill env, the atomic kitchen env, or any env with flat Box observations and actions
     :param reward_model_path: file the newest reward model is written to (by the preference
         callback); read when present, else the seeded random initial model is used
     :param seed: seed of the initial model (must match the callback's ``reward_seed``)
@@ -62,7 +65,7 @@ class PreferenceRewardWrapper(gym.Wrapper):
         if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
             raise ValueError(f"PreferenceRewardWrapper needs a flat Box observation space, got {obs_space}.")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
-            raise ValueError(f"PreferenceRewardWrapper needs a flat Box action space (skills), got {action_space}.")
+            raise ValueError(f"PreferenceRewardWrapper needs a flat Box action space (skills or atomic actions), got {action_space}.")
         self.reward_model = RewardEnsemble(obs_space.shape[0], action_space.shape[0], n_members=n_members,
                                            hidden=hidden, n_layers=n_layers, seed=seed)
         self.reward_model_path = None if reward_model_path is None else Path(reward_model_path)

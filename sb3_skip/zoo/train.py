@@ -6,6 +6,14 @@ then the zoo's ``train()`` runs: its log folders, evaluation callback, checkpoin
 overrides, TensorBoard and Optuna tuning all work as usual. ``--algo sac`` is SkiP's
 prior-regularised SAC in skill space.
 
+The paper's two action-space baselines (algorithm-notes section 8) run the same way, without the
+skill env: ``--algo flat_sac`` (``flat_sac.yml``) is prior-regularised SAC toward a flat
+single-step behaviour prior (``--skills`` from ``sb3-skip extract --model flat``, required), and
+``--algo atomic_sac`` (``atomic_sac.yml``) is SB3 SAC whose actor a
+:class:`~sb3_skip.algos.behaviour_cloning.BehaviourCloningCallback` pre-trains on the expert data of
+``--bc-dataset``; with ``--reward preferences`` it is the Atomic Preferences (PEBBLE) baseline.
+Their ``n_timesteps`` count env steps.
+
 ``--reward preferences`` (SkiP's skill execution from preferences) merges the packaged
 ``preferences.yml`` into the entry: a :class:`~sb3_skip.preferences.PreferenceRewardWrapper` after
 the skill env (the agent gets the learned reward only) and a
@@ -25,11 +33,16 @@ import yaml
 #: The packaged RL Zoo hyperparameter files (also reachable as the repository's zoo_configs/).
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
 #: Packaged files that are not one algorithm's hyperparameters.
-_NOT_ALGORITHMS = ("atomic_sac", "preferences")
+_NOT_ALGORITHMS = ("preferences",)
 #: The reward sources of ``sb3-skip train --reward``.
 REWARDS = ("true", "preferences")
 #: Zoo algorithms with a replay buffer (the preference callback relabels it).
-OFF_POLICY = ("sac", "prior_sac", "tqc", "td3")
+OFF_POLICY = ("sac", "prior_sac", "tqc", "td3", "atomic_sac", "flat_sac")
+#: Algorithms whose prior must be a flat behaviour prior given with ``--skills``.
+FLAT_PRIOR = ("flat_sac",)
+#: How to make the flat prior (in the error when it is missing).
+FLAT_PRIOR_COMMAND = ("sb3-skip extract --model flat --expert-only --weighting none "
+                      "--dataset data/kitchen-noisy-v0 --out flat.pt")
 #: Keys of ``preferences.yml`` that the env wrapper needs too.
 _WRAPPER_KEYS = {"n_members": "n_members", "hidden": "hidden", "n_layers": "n_layers", "reward_seed": "seed"}
 
@@ -46,15 +59,34 @@ def _sample_prior_sac_params(trial: Any, n_actions: int, n_envs: int, additional
 
 
 def register_zoo_algorithms() -> None:
-    """Make ``sac`` (and ``prior_sac``) mean SkiP's prior-regularised SAC inside RL Zoo."""
+    """Make ``sac`` (and ``prior_sac``, ``flat_sac``) mean prior-regularised SAC inside RL Zoo, ``atomic_sac`` SB3's SAC."""
     from rl_zoo3 import hyperparams_opt
     from rl_zoo3.utils import ALGOS
+    from stable_baselines3 import SAC
 
     from sb3_skip.algos import PriorSAC
 
-    for name in ("sac", "prior_sac"):
+    for name in ("sac", "prior_sac", "flat_sac"):
         ALGOS[name] = PriorSAC
         hyperparams_opt.HYPERPARAMS_SAMPLER[name] = _sample_prior_sac_params
+    ALGOS["atomic_sac"] = SAC
+    hyperparams_opt.HYPERPARAMS_SAMPLER["atomic_sac"] = hyperparams_opt.sample_sac_params
+
+
+def _items(value: Any) -> list[Any]:
+    """A zoo ``env_wrapper`` / ``callback`` value as a list."""
+    return [] if not value else list(value) if isinstance(value, list) else [value]
+
+
+def _named(entries: Any, suffix: str) -> list[dict[str, Any]]:
+    """The keyword dicts of the wrappers / callbacks whose class path ends with ``suffix``."""
+    return [kwargs for item in _items(entries) if isinstance(item, dict)
+            for name, kwargs in item.items() if name.endswith(suffix) and isinstance(kwargs, dict)]
+
+
+def in_skill_space(entry: dict[str, Any]) -> bool:
+    """Whether a zoo entry acts in skill space (its env is wrapped in the skill env)."""
+    return any(str(next(iter(w)) if isinstance(w, dict) else w).endswith("SkillEnv") for w in _items(entry.get("env_wrapper")))
 
 
 def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict[str, Any]) -> dict[str, Any]:
@@ -74,7 +106,8 @@ def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict
                          f"got --algo {algo}.")
     with open(CONFIG_DIR / "preferences.yml") as f:
         configs = yaml.load(f, Loader=yaml.UnsafeLoader)
-    settings = {**configs["default"], **(configs.get(env_id) or {})}
+    atomic = {} if in_skill_space(entry) else configs.get("atomic") or {}
+    settings = {**configs["default"], **atomic, **(configs.get(env_id) or {})}
     options = dict(options)
     state_dir = Path(options.pop("state_dir")).resolve()
     unknown = sorted(set(options) - set(settings) - {"teacher", "seed"})
@@ -86,9 +119,7 @@ def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict
     if subtasks is None:
         raise ValueError(f"--reward preferences needs a kitchen task env, got {env_id}.")
     wrapper = {"reward_model_path": reward_model_path, **{new: settings[old] for old, new in _WRAPPER_KEYS.items()}}
-    wrappers = entry.get("env_wrapper") or []
-    wrappers = list(wrappers) if isinstance(wrappers, list) else [wrappers]
-    entry["env_wrapper"] = [*wrappers, {"sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper": wrapper}]
+    entry["env_wrapper"] = [*_items(entry.get("env_wrapper")), {"sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper": wrapper}]
     callback = {
         "teacher": settings.pop("teacher", "scripted"),
         "seed": int(settings.pop("seed", 0) or 0),
@@ -98,10 +129,47 @@ def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict
         "subtasks": subtasks,
         "task": env_id,
     }
-    callbacks = entry.get("callback") or []
-    callbacks = list(callbacks) if isinstance(callbacks, list) else [callbacks]
-    entry["callback"] = [*callbacks, {"sb3_skip.preferences.callback.PreferenceCallback": callback}]
+    entry["callback"] = [*_items(entry.get("callback")), {"sb3_skip.preferences.callback.PreferenceCallback": callback}]
     return callback
+
+
+def check_flat_prior(algo: str, skills: str | None) -> None:
+    """Refuse a missing or skill (not flat) checkpoint for an algorithm regularised toward a flat prior."""
+    if skills is None:
+        raise ValueError(f"--algo {algo} needs a flat behaviour-prior checkpoint (there is no embedded one): make it "
+                         f"from the dataset's expert data with `{FLAT_PRIOR_COMMAND}` and pass --skills flat.pt.")
+    from sb3_skip.skills.checkpoint import SkillCheckpoint
+
+    kind = SkillCheckpoint.load(skills).config.kind
+    if kind != "flat":
+        raise ValueError(f"{skills} is a {kind} checkpoint; --algo {algo} needs a flat behaviour prior: `{FLAT_PRIOR_COMMAND}`.")
+
+
+def add_behaviour_cloning(entry: dict[str, Any], algo: str, options: dict[str, Any], preferences: bool) -> None:
+    """Fill the entry's behaviour-cloning pre-training (``dataset``, ``gradient_steps``) in place.
+
+    :param entry: the algorithm's entry
+    :param algo: the zoo algorithm
+    :param options: ``dataset`` and ``gradient_steps``; None values keep the file's
+    :param preferences: the run learns from preferences (the PEBBLE baseline, which pre-trains)
+    """
+    from sb3_skip.data.dataset import resolve_dataset_path
+
+    options = {k: v for k, v in options.items() if v is not None}
+    callbacks = _named(entry.get("callback"), "BehaviourCloningCallback")
+    if options and not callbacks:
+        raise ValueError(f"--bc-dataset and --bc-steps apply to algorithms pre-trained by behaviour cloning "
+                         f"(atomic_sac), not --algo {algo}.")
+    for kwargs in callbacks:
+        if "dataset" in options:
+            resolve_dataset_path(options["dataset"])  # a clear error now, not after the envs started
+            path = Path(options["dataset"])
+            kwargs["dataset"] = str(path.resolve()) if path.exists() else str(options["dataset"])
+        kwargs["gradient_steps"] = int(options.get("gradient_steps", kwargs.get("gradient_steps", 10_000)))
+        if preferences and kwargs.get("dataset") is None and kwargs["gradient_steps"] > 0:
+            raise ValueError(f"--algo {algo} --reward preferences is the Atomic Preferences (PEBBLE) baseline: its actor "
+                             "is pre-trained by behaviour cloning on the expert data; pass --bc-dataset DIR (the "
+                             "`sb3-skip collect` dataset), or --bc-steps 0 to train without pre-training.")
 
 
 def resolve_config(
@@ -110,15 +178,18 @@ def resolve_config(
     skills: str | os.PathLike | None,
     folder: str | os.PathLike,
     preferences: dict[str, Any] | None = None,
+    bc: dict[str, Any] | None = None,
 ) -> Path:
     """Write the packaged hyperparameters of one algorithm and env, with the skills filled in.
 
-    :param algo: zoo algorithm name with a packaged file (``sac``, ``tqc``, ``td3``, ``ppo``)
+    :param algo: zoo algorithm name with a packaged file (``sac``, ``tqc``, ``td3``, ``ppo``, ``atomic_sac``, ``flat_sac``)
     :param env_id: a registered kitchen task id
-    :param skills: skill checkpoint for the env wrapper (and for ``sac`` the prior); ``None`` = default
+    :param skills: skill checkpoint for the env wrapper (and for ``sac`` the prior; for ``flat_sac`` the flat prior,
+        required); ``None`` = default
     :param folder: the zoo's log folder (``-f``); the resolved file goes to ``<folder>/.sb3_skip/``
     :param preferences: learn the reward from preferences with these options (see :func:`add_preferences`);
         None trains on the env's true reward
+    :param bc: behaviour-cloning pre-training options (see :func:`add_behaviour_cloning`)
     :return: the file to pass as ``--conf-file``
     """
     source = CONFIG_DIR / f"{algo}.yml"
@@ -134,12 +205,15 @@ def resolve_config(
         skills = str(Path(skills).resolve())
         if not Path(skills).is_file():
             raise FileNotFoundError(f"No skill checkpoint at {skills}; run `sb3-skip extract` or omit --skills.")
+    if algo in FLAT_PRIOR:
+        check_flat_prior(algo, skills)
     for wrapper in entry.get("env_wrapper", []) or []:
         for name, kwargs in wrapper.items():
             if name.endswith("SkillEnv") and isinstance(kwargs, dict):
                 kwargs["skills"] = skills
     if "skills" in entry:
         entry["skills"] = skills
+    add_behaviour_cloning(entry, algo, bc or {}, preferences is not None)
     if preferences is not None:
         add_preferences(entry, algo, env_id, preferences)
     out = Path(folder) / ".sb3_skip" / f"{algo}_{env_id}.yml"
@@ -156,6 +230,7 @@ def train(
     zoo_args: Sequence[str],
     reward: str = "true",
     preferences: dict[str, Any] | None = None,
+    bc: dict[str, Any] | None = None,
 ) -> None:
     """Run RL Zoo's trainer on a packaged config.
 
@@ -167,6 +242,8 @@ def train(
     :param preferences: with ``preferences``: ``teacher``, ``state_dir`` (default
         ``<log folder>/preferences/<algo>_<env>[_seed<seed>]``; an existing state there is resumed) and
         overrides of ``preferences.yml`` (``label_budget``, ``query_batch``, ...)
+    :param bc: behaviour-cloning pre-training of ``atomic_sac``: ``dataset`` (folder or Minari id) and
+        ``gradient_steps``
     """
     import rl_zoo3.train
 
@@ -194,7 +271,7 @@ def train(
             options["seed"] = seed
     elif preferences:
         raise ValueError("Preference options apply only with --reward preferences.")
-    conf = resolve_config(algo, env_id, skills, folder, options)
+    conf = resolve_config(algo, env_id, skills, folder, options, bc)
     argv = ["rl_zoo3.train", "--algo", algo, "--env", env_id, "--gym-packages", "sb3_skip", "--conf-file", str(conf), *zoo_args]
     saved = sys.argv
     sys.argv = argv

@@ -1,9 +1,10 @@
 # Preference-based reward learning over skills (SkiP's skill execution; algorithm-notes sections 5-6).
 # Not a zoo config of its own: `sb3-skip train --reward preferences --teacher T --label-budget N`
-# merges these settings into the algorithm's packaged entry (sac.yml, tqc.yml or td3.yml): it adds
+# merges these settings into the algorithm's packaged entry (sac.yml, tqc.yml, td3.yml, atomic_sac.yml, flat_sac.yml): it adds
 #   env_wrapper: ... + sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper (learned reward only)
 #   callback:    ... + sb3_skip.preferences.callback.PreferenceCallback (sessions, training, relabelling)
-# `default` applies to every task; a block named after an env id overrides some of its keys.
+# `default` applies to every task; `atomic` overrides it for algorithms acting in the atomic action
+# space (no skill env: atomic_sac, flat_sac); a block named after an env id overrides some keys of both.
 # Step counts are agent steps (skill steps: one skill = 10 env steps), like n_timesteps.
 # --label-budget, --query-batch, --session-every and --sampling override the values here.
 
@@ -31,6 +32,13 @@ default:
   min_answers: 0
   answer_wait_timeout: null
   verbose: 1                # one line per session
+
+# The Atomic Preferences (PEBBLE) baseline: agent steps are env steps, so the skill-step counts
+# above are x10; a segment is 50 consecutive atomic transitions r(s, a), as long as SkiP's.
+atomic:
+  segment_length: 50        # atomic transitions = 50 env steps
+  session_every: 33330      # env steps (as SkiP's 3333 skill steps)
+  answer_poll_every: 5000
 
 KitchenMicrowave-v0: {}
 KitchenKettle-v0: {}
