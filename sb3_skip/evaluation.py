@@ -96,6 +96,15 @@ class EvaluationResult:
     successes: list[bool]
     returns: list[float]
 
+    def table(self, task: str) -> str:
+        """The result as a markdown table row with its header (task = the task's short name)."""
+        return "\n".join([
+            "| task | episodes | mean subtasks completed | task success | mean return |",
+            "|---|---|---|---|---|",
+            f"| {task} | {len(self.subtasks)} | {np.mean(self.subtasks):.2f} | {np.mean(self.successes):.0%} | "
+            f"{np.mean(self.returns):.2f} |",
+        ])
+
 
 def make_eval_env(env_id: str, skill_space: bool, skills: str | None, render: bool = False) -> tuple[gym.Env, FrameRecorder | None]:
     """The task env as the agent saw it (inside a skill env when it acted in skill space)."""

@@ -87,3 +87,19 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
     assert "resumed 8 labels, 2 sessions" in again.stdout
     assert store.counts()["answered"] == 8
     assert torch_load(state_dir / "state.pt")["reward_model"]["version"] == state["reward_model"]["version"]
+
+
+@pytest.mark.timeout(300)
+def test_quickstart_runs_skip_end_to_end_and_prints_labels_and_the_success_table(tmp_path):
+    command = [sys.executable, "-m", "sb3_skip.cli.main", "quickstart", "-n", "40", "--label-budget", "14",
+               "--eval-episodes", "1", "--episodes", "2", "-f", str(tmp_path / "logs")]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = result.stdout[result.stdout.index("SkiP quickstart:"):]
+    labels = int(summary.split()[2])
+    assert 2 <= labels <= 14, summary
+    assert "| task | episodes | mean subtasks completed | task success | mean return |" in summary
+    assert "\n| m | 2 |" in summary
+    config = (tmp_path / "logs" / "sac" / "KitchenMicrowave-v0_1" / "KitchenMicrowave-v0" / "config.yml").read_text()
+    assert "PreferenceRewardWrapper" in config and "learning_starts" in config

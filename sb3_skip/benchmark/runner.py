@@ -106,7 +106,8 @@ def run_one(spec_dict: dict[str, Any], root: str, skills: dict[str, str | None],
     method = METHODS[spec.method]
     args = train_command(spec, run_dir / ZOO_FOLDER, skills.get(method.skills) if method.skills else None, dataset)
     argv = [*(command or [sys.executable, "-m", "sb3_skip.cli.main"]), *args]
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    # One torch thread per run (runs are the parallelism); unbuffered so train.log can be followed live.
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
     start = time.time()
     with open(run_dir / "train.log", "w") as log:
         log.write(" ".join(argv) + "\n")

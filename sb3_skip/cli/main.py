@@ -260,18 +260,13 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from sb3_skip.evaluation import evaluate, load_agent, make_eval_env, skills_from_run, task_code, write_video
 
     model = load_agent(args.model, args.algo)
     skill_space, skills = skills_from_run(args.model)
     env, _ = make_eval_env(args.env, skill_space, args.skills or skills)
     result = evaluate(model, env, args.episodes, seed=args.seed, deterministic=args.deterministic)
-    print("| task | episodes | mean subtasks completed | task success | mean return |")
-    print("|---|---|---|---|---|")
-    print(f"| {task_code(args.env)} | {args.episodes} | {np.mean(result.subtasks):.2f} | "
-          f"{np.mean(result.successes):.0%} | {np.mean(result.returns):.2f} |")
+    print(result.table(task_code(args.env)))
     if args.video:
         env, recorder = make_eval_env(args.env, skill_space, args.skills or skills, render=True)
         evaluate(model, env, 1, seed=args.seed, deterministic=args.deterministic)
@@ -347,12 +342,114 @@ def _run_label(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------------
+# quickstart
+# --------------------------------------------------------------------------------------------------
+
+#: The quickstart's run: SkiP on the microwave task, sized for about 15 minutes on 2 cores. The
+#: schedule follows the size: prior warm-up for the first quarter, then a query session every eighth.
+QUICKSTART = {"env": "KitchenMicrowave-v0", "agent_steps": 8000, "label_budget": 448}
+
+
+def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
+    q = QUICKSTART
+    parser = subparsers.add_parser(
+        "quickstart",
+        help="SkiP end to end: the embedded skills + preferences from the scripted teacher on the microwave task",
+        description="Train SkiP's prior-regularised SAC in the embedded default skill space on KitchenMicrowave-v0 "
+        "with a reward learned from a simulated teacher's preferences (no true reward reaches the agent) through "
+        "RL Zoo; then print the labels used and a success table of the final agent.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("-f", "--log-folder", default="logs/quickstart", help="the zoo's log folder")
+    parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument("--teacher", choices=PREFERENCE_TEACHERS[:-1], default="scripted", help="simulated teacher")
+    parser.add_argument("-n", "--agent-steps", type=_positive_int, default=q["agent_steps"],
+                        help="skills executed in training (x10 env steps)")
+    parser.add_argument("--label-budget", type=_positive_int, default=q["label_budget"], help="preference labels at most")
+    parser.add_argument("--eval-episodes", type=_positive_int, default=10, help="episodes per evaluation in training")
+    parser.add_argument("--episodes", type=_positive_int, default=20, help="evaluation episodes at the end")
+    parser.set_defaults(func=_run_quickstart)
+
+
+def _run_quickstart(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from sb3_skip.evaluation import evaluate, load_agent, make_eval_env
+    from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.zoo.train import train
+
+    env_id, n = QUICKSTART["env"], args.agent_steps
+    if n < 16:
+        raise ValueError(f"--agent-steps must be at least 16 (warm-up, then query sessions), got {n}.")
+    zoo_args = ["-n", str(n), "-f", args.log_folder, "--seed", str(args.seed), "--eval-freq", str(n // 8),
+                "--eval-episodes", str(args.eval_episodes), "--num-threads", "1", "-params", f"learning_starts:{n // 4}"]
+    preferences = {"teacher": args.teacher, "label_budget": args.label_budget, "session_every": n // 8,
+                   "query_batch": max(1, args.label_budget // 7)}
+    train("sac", env_id, None, zoo_args, reward="preferences", preferences=preferences)
+    runs = sorted(Path(args.log_folder, "sac").glob(f"{env_id}_*"), key=lambda p: int(p.name.rsplit("_", 1)[1]))
+    model_path = runs[-1] / f"{env_id}.zip"
+    store = Path(args.log_folder, "preferences", f"sac_{env_id}_seed{args.seed}", "preferences.db")
+    labels = PreferenceStore(store).counts()["answered"]
+    env, _ = make_eval_env(env_id, True, None)
+    result = evaluate(load_agent(model_path), env, args.episodes, seed=args.seed + 1000, deterministic=True)
+    print(f"\nSkiP quickstart: {labels} labels from the {args.teacher} teacher; final agent {model_path}")
+    print("Deterministic policy, true task reward (which the agent never saw):")
+    print(result.table("m"))
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
+# benchmark
+# --------------------------------------------------------------------------------------------------
+
+
+def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "benchmark",
+        help="the paper's grid of methods x tasks x seeds (resumable), learning curves and docs/results.md",
+        description="Run every run of a profile through `sb3-skip train` (each its own process), skipping runs "
+        "already finished in --out; a killed run restarts from scratch. Then write results.csv, summary.csv, "
+        "curves.csv, curves.png and results.md (and --docs).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--profile", choices=("quick", "paper"), default="quick",
+                        help="quick: m and k, SkiP / SkiP without extraction feedback / oracle, one seed, about an "
+                        "hour on 2 cores; paper: every method and task, 3 seeds, the paper's budget")
+    parser.add_argument("--out", default="results", help="results store (resumed if it exists)")
+    parser.add_argument("--workers", type=_positive_int, default=2, help="runs at once on this machine")
+    parser.add_argument("--ray-address", default=None,
+                        help="run on this Ray cluster (pip install 'sb3-skip[ray]'), one run per Ray task; --out "
+                        "must be on storage every node sees")
+    parser.add_argument("--skills-dir", default=None,
+                        help="folder with skills-{skip,none,oracle,flat}.pt (missing ones are extracted from "
+                        "--dataset); default OUT/skills; without --dataset skip = the embedded default")
+    parser.add_argument("--dataset", default=None, help="offline dataset (collected there if missing)")
+    parser.add_argument("--methods", nargs="+", default=None, help="only these methods")
+    parser.add_argument("--tasks", nargs="+", default=None, help="only these task codes (m k mk kb mkb kbc)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help="other seeds")
+    parser.add_argument("--env-steps", type=_positive_int, default=None, help="another budget per run (env steps)")
+    parser.add_argument("--docs", default=None, help="also write the results markdown here, e.g. docs/results.md")
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the report from finished runs")
+    parser.set_defaults(func=_run_benchmark)
+
+
+def _run_benchmark(args: argparse.Namespace) -> int:
+    from sb3_skip.benchmark import run_benchmark
+
+    path = run_benchmark(args.profile, args.out, workers=args.workers, ray_address=args.ray_address,
+                         skills_dir=args.skills_dir, dataset=args.dataset, methods=args.methods, tasks=args.tasks,
+                         seeds=args.seeds, env_steps=args.env_steps, docs=args.docs, report_only=args.report_only)
+    print(f"wrote {path}")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
 # Entry point
 # --------------------------------------------------------------------------------------------------
 
 #: Functions that register one subcommand each, in the order ``--help`` lists them.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
-    _add_collect, _add_extract, _add_train, _add_evaluate, _add_label,
+    _add_collect, _add_extract, _add_train, _add_evaluate, _add_label, _add_quickstart, _add_benchmark,
 )
 
 
