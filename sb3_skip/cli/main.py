@@ -177,20 +177,23 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--env", required=True, help="a kitchen task id, e.g. KitchenMicrowave-v0")
     parser.add_argument("--skills", default=None, help="skill checkpoint; default: the embedded SkiP skills; for "
                         "flat_sac the flat behaviour prior of `sb3-skip extract --model flat --expert-only --weighting none` (required)")
-    parser.add_argument("--reward", choices=("true", "preferences"), default="true",
+    parser.add_argument("--reward", choices=("true", "preferences", "sparse"), default="true",
                         help="true: the task's reward; preferences: a reward learned from a teacher's preferences "
-                        "over skill segments (SkiP), hyperparameters in zoo_configs/preferences.yml")
+                        "over skill segments (SkiP); sparse: the paper's ablation, a learned sparse subtask-completion "
+                        "reward from the same number of labels on single states; hyperparameters in "
+                        "zoo_configs/preferences.yml (its sparse_reward block for sparse)")
     bc = parser.add_argument_group("behaviour-cloning pre-training (atomic_sac)")
     bc.add_argument("--bc-dataset", default=None,
                     help="dataset folder or Minari id whose expert transitions the actor is fitted to before RL")
     bc.add_argument("--bc-steps", type=_non_negative_int, default=None,
                     help="pre-training gradient steps (default: atomic_sac.yml's, 10000; 0 = none)")
-    prefs = parser.add_argument_group("with --reward preferences")
+    prefs = parser.add_argument_group("with --reward preferences (and, where noted, --reward sparse)")
     prefs.add_argument("--teacher", choices=PREFERENCE_TEACHERS, default=None,
                        help="scripted (= oracle) or a B-Pref noisy variant, or human (answers from the preference "
-                       "store, e.g. a labelling app); default scripted")
-    prefs.add_argument("--label-budget", type=_positive_int, default=None, help="total queries (default 1000)")
-    prefs.add_argument("--query-batch", type=_positive_int, default=None, help="queries per session (default 128)")
+                       "store, e.g. a labelling app); default scripted; sparse: scripted (= oracle) only")
+    prefs.add_argument("--label-budget", type=_positive_int, default=None,
+                       help="total queries (default 1000; sparse: queried states)")
+    prefs.add_argument("--query-batch", type=_positive_int, default=None, help="queries per session (default 128; also sparse)")
     prefs.add_argument("--session-every", type=_positive_int, default=None,
                        help="agent steps between query sessions: skill steps (default 3333), env steps for "
                        "atomic_sac and flat_sac (default 33330)")
@@ -203,7 +206,8 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
                        help="seconds --min-answers waits at most (default: no limit)")
     prefs.add_argument("--preference-dir", default=None,
                        help="labels, reward model, store and resumable state; default "
-                       "LOG_FOLDER/preferences/ALGO_ENV[_seedS]; an existing state there is resumed")
+                       "LOG_FOLDER/preferences/ALGO_ENV[_seedS] (sparse: LOG_FOLDER/sparse_reward/...); an existing "
+                       "state there is resumed")
     parser.set_defaults(func=_run_train, passthrough=True)
 
 
@@ -225,14 +229,16 @@ def _run_train(args: argparse.Namespace) -> int:
         "state_dir": args.preference_dir,
     }
     given = [name for name, value in options.items() if value is not None]
+    only_preferences = [name for name in given if name in ("sampling", "min_answers", "answer_wait_timeout")]
     bc = {"dataset": args.bc_dataset, "gradient_steps": args.bc_steps}
-    if args.reward != "preferences":
-        if given:
-            flags = ", ".join("--" + ("preference-dir" if n == "state_dir" else n.replace("_", "-")) for n in given)
-            raise ValueError(f"{flags} apply only with --reward preferences.")
+    if args.reward == "true" and given or args.reward == "sparse" and only_preferences:
+        names = given if args.reward == "true" else only_preferences
+        flags = ", ".join("--" + ("preference-dir" if n == "state_dir" else n.replace("_", "-")) for n in names)
+        raise ValueError(f"{flags} apply only with --reward preferences" + (" or sparse." if args.reward == "true" else "."))
+    if args.reward == "true":
         train(args.algo, args.env, args.skills, args.extra, bc=bc)
     else:
-        train(args.algo, args.env, args.skills, args.extra, reward="preferences",
+        train(args.algo, args.env, args.skills, args.extra, reward=args.reward,
               preferences={k: v for k, v in options.items() if v is not None}, bc=bc)
     return 0
 

@@ -15,14 +15,26 @@ One idea per module:
 - :mod:`.store`: the SQLite store of queries and answers shared with a labelling app
 - :mod:`.reward_wrapper`: the env wrapper that rewards the agent with the learned reward only
 - :mod:`.callback`: the SB3 callback running query sessions, training and relabelling
+- :mod:`.subtask_classifier`: the ablation's learned sparse reward, a subtask-completion classifier
+- :mod:`.sparse_reward`: the ablation's state queries, scripted teacher, store table, wrapper and callback
 """
 
 from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buffer
 from sb3_skip.preferences.query import SAMPLING_SCHEMES, Query, select_queries
-from sb3_skip.preferences.reward_model import PreferenceLabels, RewardEnsemble, TrainResult
+from sb3_skip.preferences.reward_model import LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
 from sb3_skip.preferences.segments import Episode, EpisodeCollector, Segment, SegmentBuffer, kitchen_sim_state_from_obs
+from sb3_skip.preferences.sparse_reward import (
+    STAGE_TEACHERS,
+    ScriptedStageTeacher,
+    SparseRewardCallback,
+    SparseRewardWrapper,
+    StateQuery,
+    StateQueryStore,
+    sample_state_queries,
+)
 from sb3_skip.preferences.store import PreferenceStore, StoredQuery
+from sb3_skip.preferences.subtask_classifier import SubtaskClassifier, SubtaskLabels
 from sb3_skip.preferences.teachers import (
     TEACHER_NAMES,
     TEACHER_PRESETS,
@@ -34,11 +46,13 @@ from sb3_skip.preferences.teachers import (
 
 __all__ = [
     "SAMPLING_SCHEMES",
+    "STAGE_TEACHERS",
     "TEACHER_NAMES",
     "TEACHER_PRESETS",
     "Episode",
     "EpisodeCollector",
     "HumanTeacher",
+    "LearnedReward",
     "PreferenceCallback",
     "PreferenceLabels",
     "PreferenceRewardWrapper",
@@ -47,12 +61,20 @@ __all__ = [
     "Query",
     "RewardEnsemble",
     "ScriptedPreferenceTeacher",
+    "ScriptedStageTeacher",
     "Segment",
     "SegmentBuffer",
+    "SparseRewardCallback",
+    "SparseRewardWrapper",
+    "StateQuery",
+    "StateQueryStore",
     "StoredQuery",
+    "SubtaskClassifier",
+    "SubtaskLabels",
     "TrainResult",
     "kitchen_sim_state_from_obs",
     "make_teacher",
     "relabel_replay_buffer",
+    "sample_state_queries",
     "select_queries",
 ]

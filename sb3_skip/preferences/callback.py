@@ -44,7 +44,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_skip.preferences._io import atomic_torch_save, torch_load
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
-from sb3_skip.preferences.reward_model import PREDICT_CHUNK, PreferenceLabels, RewardEnsemble, TrainResult
+from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import Episode, EpisodeCollector, SegmentBuffer
 from sb3_skip.preferences.store import PreferenceStore
 from sb3_skip.envs.kitchen import TASKS
@@ -54,9 +54,16 @@ from sb3_skip.preferences.teachers import TEACHER_NAMES, PreferenceTeacher, make
 STATE_FORMAT = 1
 
 
+def _next_observations(replay_buffer: ReplayBuffer, start: int, stop: int) -> np.ndarray:
+    """Rows ``[start, stop)`` of the next observations (the following row when memory is optimised)."""
+    if replay_buffer.optimize_memory_usage:
+        return replay_buffer.observations[(np.arange(start, stop) + 1) % replay_buffer.buffer_size]
+    return replay_buffer.next_observations[start:stop]
+
+
 def relabel_replay_buffer(
     replay_buffer: ReplayBuffer,
-    reward_model: RewardEnsemble,
+    reward_model: LearnedReward,
     action_space: spaces.Box,
     policy: Any = None,
     chunk_rows: int | None = None,
@@ -64,12 +71,13 @@ def relabel_replay_buffer(
     """Overwrite the reward of every valid row of an SB3 replay buffer with the learned reward.
 
     Valid rows are ``[0, pos)`` or, once the circular buffer is full, all of them (the part written
-    after wrapping around included). Rewards are ``(buffer_size, n_envs)``; the state and the skill
-    of each transition are the stored observation and action (a squashing policy's actions are
-    mapped back to the env's action box, as the env saw them, then clipped to it).
+    after wrapping around included). Rewards are ``(buffer_size, n_envs)``; the state, the skill and
+    the next state of each transition are the stored observation, action and next observation (a
+    squashing policy's actions are mapped back to the env's action box, as the env saw them, then
+    clipped to it).
 
     :param replay_buffer: an SB3 ``ReplayBuffer`` with flat observations
-    :param reward_model: the model to label with
+    :param reward_model: the learned reward to label with (preference ensemble or subtask classifier)
     :param action_space: the env's action space
     :param policy: the algorithm's policy (to unscale squashed actions), or None
     :param chunk_rows: buffer rows per forward pass
@@ -89,7 +97,9 @@ def relabel_replay_buffer(
         if policy is not None and getattr(policy, "squash_output", False):
             actions = policy.unscale_action(actions)
         actions = np.clip(actions, action_space.low, action_space.high)
-        replay_buffer.rewards[start:stop] = reward_model.predict(obs.reshape(stop - start, n_envs, -1), actions)
+        next_obs = _next_observations(replay_buffer, start, stop).reshape(stop - start, n_envs, -1)
+        replay_buffer.rewards[start:stop] = reward_model.transition_rewards(obs.reshape(stop - start, n_envs, -1),
+                                                                            actions, next_obs)
     return rows * n_envs
 
 
@@ -103,7 +113,10 @@ class PreferenceCallback(BaseCallback):
     """Learn the reward from a teacher's preferences while an off-policy agent trains (module docstring).
 
     Use it with :class:`~sb3_skip.preferences.PreferenceRewardWrapper` on the training env, with the
-    same ``reward_model_path``, ``reward_seed`` and network sizes.
+    same ``reward_model_path``, ``reward_seed`` and network sizes. A subclass learns another reward
+    with the same sessions, publishing, relabelling and state by replacing :meth:`_build_learner`,
+    :meth:`_build_teacher` and :meth:`_ask` (the sparse-reward ablation,
+    :class:`~sb3_skip.preferences.SparseRewardCallback`).
 
     :param teacher: a name of :data:`~sb3_skip.preferences.teachers.TEACHER_NAMES`
     :param label_budget: total queries that may be asked (skipped ones count)
@@ -141,6 +154,13 @@ class PreferenceCallback(BaseCallback):
     :param answer_wait_poll: seconds between looks at the store while waiting
     :param verbose: 1 prints a line per session
     """
+
+    #: Prefix of the logged keys.
+    log_prefix = "preferences"
+    #: The env wrapper the training env needs (named in errors).
+    wrapper_name = "sb3_skip.preferences.PreferenceRewardWrapper"
+    #: The store of queries and answers.
+    store_class: type[PreferenceStore] = PreferenceStore
 
     def __init__(
         self,
@@ -184,7 +204,7 @@ class PreferenceCallback(BaseCallback):
                             ("segment_length", segment_length), ("max_episodes", max_episodes), ("pool_factor", pool_factor),
                             ("max_epochs", max_epochs), ("train_batch_size", train_batch_size), ("min_episodes", min_episodes)):
             if int(value) < 1:
-                raise ValueError(f"PreferenceCallback needs {name} >= 1, got {value}.")
+                raise ValueError(f"{type(self).__name__} needs {name} >= 1, got {value}.")
         if first_session is not None and first_session < 0:
             raise ValueError(f"first_session must be >= 0, got {first_session}.")
         if answer_poll_every is not None and int(answer_poll_every) < 1:
@@ -246,49 +266,58 @@ class PreferenceCallback(BaseCallback):
         if getattr(self, "_initialised_for", None) is self.model:
             return  # another learn() call on the same model: keep the in-memory state
         self._initialised_for = self.model
+        name = type(self).__name__
         obs_space, action_space = self.model.observation_space, self.model.action_space
         if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
-            raise ValueError(f"PreferenceCallback needs a flat Box observation space, got {obs_space}.")
+            raise ValueError(f"{name} needs a flat Box observation space, got {obs_space}.")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
-            raise ValueError(f"PreferenceCallback needs a flat Box action space, got {action_space}.")
-        obs_dim, skill_dim = obs_space.shape[0], action_space.shape[0]
-        self.reward_model = RewardEnsemble(obs_dim, skill_dim, **self.model_kwargs, device="cpu")
-        self.labels = PreferenceLabels(obs_dim, skill_dim, self.segment_length)
-        self.buffer = SegmentBuffer(self.segment_length, self.max_episodes)
-        self.collector = EpisodeCollector(self.training_env.num_envs)
-        self.rng = np.random.default_rng(self.seed)
-        self.state_dir.mkdir(parents=True, exist_ok=True)
-        self.store = PreferenceStore(self.store_path)
+            raise ValueError(f"{name} needs a flat Box action space, got {action_space}.")
+        self.obs_dim, self.skill_dim = obs_space.shape[0], action_space.shape[0]
         subtasks = self.subtasks_arg
         if subtasks is None:
             try:
                 subtasks = self.training_env.get_attr("subtasks", indices=[0])[0]
             except AttributeError:
-                raise ValueError("PreferenceCallback needs `subtasks` (the task's ordered subtasks or task code).") from None
+                raise ValueError(f"{name} needs `subtasks` (the task's ordered subtasks or task code).") from None
         if isinstance(subtasks, str) and subtasks in TASKS:
             subtasks = TASKS[subtasks].subtasks
         self.subtasks = tuple(subtasks)
+        self._build_learner()
+        self.buffer = SegmentBuffer(self.segment_length, self.max_episodes)
+        self.collector = EpisodeCollector(self.training_env.num_envs)
+        self.rng = np.random.default_rng(self.seed)
+        self.state_dir.mkdir(parents=True, exist_ok=True)
+        self.store = self.store_class(self.store_path)
         self.task = self.task or ", ".join(self.subtasks)
         self.run_name = self.run_name or str(self.state_dir.resolve())
-        self.teacher: PreferenceTeacher = make_teacher(
-            self.teacher_name, self.subtasks, seed=self.seed + 1, store=self.store, run=self.run_name, task=self.task,
-            **self.teacher_kwargs,
-        )
+        self.teacher = self._build_teacher()
         # The labelling app shows the run's progress against its budget.
         self.store.set_run(self.run_name, self.task, self.label_budget)
         if self.state_path.is_file():
             self.load_state()
             self.resumed = True
             if self.verbose:
-                print(f"PreferenceCallback: resumed {self.labels_used} labels, {self.sessions} sessions from {self.state_path}")
+                print(f"{name}: resumed {self.labels_used} labels, {self.sessions} sessions from {self.state_path}")
         if self.next_session_at is None:
             learning_starts = int(getattr(self.model, "learning_starts", 0))
             self.next_session_at = self.first_session if self.first_session is not None else learning_starts
 
+    def _build_learner(self) -> None:
+        """The reward model and its training set (:attr:`reward_model`, :attr:`labels`)."""
+        self.reward_model: LearnedReward = RewardEnsemble(self.obs_dim, self.skill_dim, **self.model_kwargs, device="cpu")
+        self.labels = PreferenceLabels(self.obs_dim, self.skill_dim, self.segment_length)
+
+    def _build_teacher(self) -> PreferenceTeacher:
+        return make_teacher(self.teacher_name, self.subtasks, seed=self.seed + 1, store=self.store, run=self.run_name,
+                            task=self.task, **self.teacher_kwargs)
+
+    def _record(self, key: str, value: Any) -> None:
+        self.logger.record(f"{self.log_prefix}/{key}", value)
+
     def _on_training_start(self) -> None:
         buffer = getattr(self.model, "replay_buffer", None)
         if buffer is None:
-            raise ValueError("PreferenceCallback needs an off-policy algorithm with a replay buffer (SAC, TD3, TQC).")
+            raise ValueError(f"{type(self).__name__} needs an off-policy algorithm with a replay buffer (SAC, TD3, TQC).")
         # All envs (and any transition already in the buffer, e.g. a loaded replay buffer) use this model.
         self.publish_reward_model()
         self.relabel()
@@ -302,8 +331,8 @@ class PreferenceCallback(BaseCallback):
             record = info.get("preference_step")
             if record is None:
                 raise RuntimeError(
-                    "PreferenceCallback found no info['preference_step']: wrap the training env in "
-                    "sb3_skip.preferences.PreferenceRewardWrapper (record_segments=True)."
+                    f"{type(self).__name__} found no info['preference_step']: wrap the training env in "
+                    f"{self.wrapper_name} (record_segments=True)."
                 )
             steps = self.collector.add(index, record, bool(done))
             if steps is not None:
@@ -316,8 +345,8 @@ class PreferenceCallback(BaseCallback):
             self.run_session()
         elif self.poll_due():
             self.poll_answers()
-        self.logger.record("preferences/labels", self.labels_used)
-        self.logger.record("preferences/queries", self.queries_asked)
+        self._record("labels", self.labels_used)
+        self._record("queries", self.queries_asked)
 
     def _on_training_end(self) -> None:
         self.save_state()
@@ -359,9 +388,9 @@ class PreferenceCallback(BaseCallback):
         new_labels = self._collect_late()
         if new_labels and not self._first_update_blocked():
             self._update_reward_model()
-            self.logger.record("preferences/labels", self.labels_used)
+            self._record("labels", self.labels_used)
             if self.verbose:
-                print(f"PreferenceCallback: {new_labels} new answers at {self.agent_steps} steps, {self.labels_used} "
+                print(f"{type(self).__name__}: {new_labels} new answers at {self.agent_steps} steps, {self.labels_used} "
                       f"labels in all, accuracy {self.last_train.accuracy:.3f}")
         if new_labels:
             self.save_state()
@@ -374,12 +403,12 @@ class PreferenceCallback(BaseCallback):
         """
         start, new_labels = time.monotonic(), 0
         if self.verbose and self._first_update_blocked():
-            print(f"PreferenceCallback: waiting for {self.min_answers} answers before the first reward update "
+            print(f"{type(self).__name__}: waiting for {self.min_answers} answers before the first reward update "
                   f"({self.labels_used} so far)")
         while self._first_update_blocked():
             if self.answer_wait_timeout is not None and time.monotonic() - start >= self.answer_wait_timeout:
                 if self.verbose:
-                    print(f"PreferenceCallback: stopped waiting after {self.answer_wait_timeout:.0f} s with "
+                    print(f"{type(self).__name__}: stopped waiting after {self.answer_wait_timeout:.0f} s with "
                           f"{self.labels_used} of {self.min_answers} answers")
                 break
             time.sleep(self.answer_wait_poll)
@@ -393,11 +422,11 @@ class PreferenceCallback(BaseCallback):
         self.reward_model.version += 1
         self.publish_reward_model()
         relabelled = self.relabel()
-        self.logger.record("preferences/reward_accuracy", self.last_train.accuracy)
-        self.logger.record("preferences/reward_epochs", self.last_train.epochs)
-        self.logger.record("preferences/reward_loss", self.last_train.loss)
-        self.logger.record("preferences/relabelled", relabelled)
-        self.logger.record("preferences/reward_model_version", self.reward_model.version)
+        self._record("reward_accuracy", self.last_train.accuracy)
+        self._record("reward_epochs", self.last_train.epochs)
+        self._record("reward_loss", self.last_train.loss)
+        self._record("relabelled", relabelled)
+        self._record("reward_model_version", self.reward_model.version)
 
     def run_session(self) -> bool:
         """Ask, train, push the model, relabel, log, save. Returns False when it had to wait for episodes."""
@@ -406,18 +435,9 @@ class PreferenceCallback(BaseCallback):
             return False  # try again at the next rollout end
         new_labels = self._collect_late()
         if budget_left > 0:
-            queries = select_queries(self.buffer, self.reward_model, min(self.query_batch, budget_left), self.sampling,
-                                     self.rng, self.pool_factor, exclude=self.asked)
-            for query in queries:
-                self.asked.add(pair_identity(query.seg0, query.seg1))
-                label = self.teacher.answer(query.seg0, query.seg1, priority=query.score)
-                if not self.teacher.asynchronous:
-                    self.store.record(self.run_name, self.task, query.seg0, query.seg1, label, self.teacher.name,
-                                      priority=query.score, meta={"session": self.sessions})
-                if label is not None:
-                    self._add_label(query.seg0, query.seg1, label)
-                    new_labels += 1
-            self.queries_asked += len(queries)
+            asked, labelled = self._ask(min(self.query_batch, budget_left))
+            self.queries_asked += asked
+            new_labels += labelled
         self.sessions += 1
         while self.next_session_at <= self.agent_steps:
             self.next_session_at += self.session_every
@@ -428,16 +448,32 @@ class PreferenceCallback(BaseCallback):
         if new_labels and not self._first_update_blocked():
             self._update_reward_model()
         self.next_poll_at = self.agent_steps + self.answer_poll_every if self.answer_poll_every else None
-        self.logger.record("preferences/sessions", self.sessions)
-        self.logger.record("preferences/reward_model_version", self.reward_model.version)
+        self._record("sessions", self.sessions)
+        self._record("reward_model_version", self.reward_model.version)
         for key, value in self.true_reward_correlation().items():
-            self.logger.record(f"preferences/{key}", value)
+            self._record(key, value)
         self.save_state()
         if self.verbose:
             accuracy = f", accuracy {self.last_train.accuracy:.3f}" if new_labels and self.last_train else ""
-            print(f"PreferenceCallback: session {self.sessions} at {self.agent_steps} steps: {new_labels} new labels, "
+            print(f"{type(self).__name__}: session {self.sessions} at {self.agent_steps} steps: {new_labels} new labels, "
                   f"{self.labels_used} in all, {self.queries_asked}/{self.label_budget} queries{accuracy}")
         return True
+
+    def _ask(self, n: int) -> tuple[int, int]:
+        """Select up to ``n`` queries, ask the teacher, keep the answers; returns (queries asked, new labels)."""
+        queries = select_queries(self.buffer, self.reward_model, n, self.sampling, self.rng, self.pool_factor,
+                                 exclude=self.asked)
+        new_labels = 0
+        for query in queries:
+            self.asked.add(pair_identity(query.seg0, query.seg1))
+            label = self.teacher.answer(query.seg0, query.seg1, priority=query.score)
+            if not self.teacher.asynchronous:
+                self.store.record(self.run_name, self.task, query.seg0, query.seg1, label, self.teacher.name,
+                                  priority=query.score, meta={"session": self.sessions})
+            if label is not None:
+                self._add_label(query.seg0, query.seg1, label)
+                new_labels += 1
+        return len(queries), new_labels
 
     def _add_label(self, seg0, seg1, label: float) -> None:
         self.labels.add(seg0.obs, seg0.skills, seg1.obs, seg1.skills, label)
@@ -450,9 +486,7 @@ class PreferenceCallback(BaseCallback):
         try:
             versions = self.training_env.env_method("reload_reward_model", str(self.reward_model_path))
         except AttributeError:
-            raise RuntimeError(
-                "The training env has no reload_reward_model: wrap it in sb3_skip.preferences.PreferenceRewardWrapper."
-            ) from None
+            raise RuntimeError(f"The training env has no reload_reward_model: wrap it in {self.wrapper_name}.") from None
         if any(v != self.reward_model.version for v in versions):
             raise RuntimeError(f"Envs loaded reward model versions {versions}, expected {self.reward_model.version}.")
 
@@ -469,7 +503,7 @@ class PreferenceCallback(BaseCallback):
         if not len(self.buffer):
             return out
         data = self.buffer.transitions()
-        learned = self.reward_model.predict(data["obs"], data["skills"])
+        learned = self.reward_model.transition_rewards(data["obs"], data["skills"], data["next_obs"])
         corr = _correlation(learned, data["true_rewards"])
         if corr is not None:
             out["true_reward_corr"] = corr
@@ -487,8 +521,8 @@ class PreferenceCallback(BaseCallback):
         return {
             "teacher": self.teacher_name,
             "segment_length": self.segment_length,
-            "obs_dim": self.reward_model.obs_dim,
-            "skill_dim": self.reward_model.skill_dim,
+            "obs_dim": self.obs_dim,
+            "skill_dim": self.skill_dim,
             "subtasks": list(self.subtasks),
             **{k: v for k, v in self.model_kwargs.items() if k != "learning_rate"},
         }
@@ -531,7 +565,7 @@ class PreferenceCallback(BaseCallback):
         self.sessions = int(counters["sessions"])
         self.queries_asked = int(counters["queries_asked"])
         self.episodes_seen = int(counters["episodes_seen"])
-        self.labels = PreferenceLabels.from_state_dict(state["labels"])
+        self.labels = type(self.labels).from_state_dict(state["labels"])
         self.asked = set(state["asked"])
         self.reward_model.load_state_dict(state["reward_model"])
         self.rng.bit_generator.state = state["rng"]

@@ -29,15 +29,19 @@ LABEL_VALUES: tuple[float, ...] = (0.0, 0.5, 1.0)
 PREDICT_CHUNK = 65536
 
 
-def reward_mlp(in_dim: int, hidden: int = 256, n_layers: int = 3) -> nn.Sequential:
-    """One member: ``n_layers`` hidden layers of ``hidden`` units with LeakyReLU, tanh output."""
+def hidden_layers(in_dim: int, hidden: int = 256, n_layers: int = 3) -> list[nn.Module]:
+    """``n_layers`` hidden layers of ``hidden`` units with LeakyReLU (the trunk of every member)."""
     layers: list[nn.Module] = []
     width = in_dim
     for _ in range(n_layers):
         layers += [nn.Linear(width, hidden), nn.LeakyReLU()]
         width = hidden
-    layers += [nn.Linear(width, 1), nn.Tanh()]
-    return nn.Sequential(*layers)
+    return layers
+
+
+def reward_mlp(in_dim: int, hidden: int = 256, n_layers: int = 3) -> nn.Sequential:
+    """One member: ``n_layers`` hidden layers of ``hidden`` units with LeakyReLU, tanh output."""
+    return nn.Sequential(*hidden_layers(in_dim, hidden, n_layers), nn.Linear(hidden, 1), nn.Tanh())
 
 
 def check_label(label: float) -> float:
@@ -134,14 +138,15 @@ class TrainResult:
     loss: float
 
 
-class RewardEnsemble:
-    """An ensemble of reward networks r(s, z) learned from preferences over segments.
+class LearnedReward:
+    """An ensemble of seeded MLP members with one Adam optimiser, a version and atomic files.
 
-    Not an ``nn.Module`` itself (its :meth:`train` trains on labels); the networks are in
-    :attr:`members`. Inputs are raw states and skills (the skill env's action, in [-1, 1]).
+    The shared part of the learned rewards (:class:`RewardEnsemble` from preferences,
+    :class:`~sb3_skip.preferences.subtask_classifier.SubtaskClassifier` for the sparse ablation).
+    Not an ``nn.Module`` itself; the networks are in :attr:`members`. A subclass builds one member
+    in :meth:`_member`, adds its own constructor arguments to :attr:`config` and rewards skill
+    transitions in :meth:`transition_rewards`.
 
-    :param obs_dim: size of a state
-    :param skill_dim: size of a skill
     :param n_members: ensemble size
     :param hidden: width of the hidden layers
     :param n_layers: number of hidden layers
@@ -150,50 +155,44 @@ class RewardEnsemble:
     :param device: torch device
     """
 
-    def __init__(
-        self,
-        obs_dim: int,
-        skill_dim: int,
-        n_members: int = 3,
-        hidden: int = 256,
-        n_layers: int = 3,
-        learning_rate: float = 3e-4,
-        seed: int = 0,
-        device: str | th.device = "cpu",
-    ):
-        for name, value in (("obs_dim", obs_dim), ("skill_dim", skill_dim), ("n_members", n_members),
-                            ("hidden", hidden), ("n_layers", n_layers)):
-            if int(value) < 1:
-                raise ValueError(f"RewardEnsemble needs {name} >= 1, got {value}.")
+    #: Constructor arguments a saved file must match to be loaded.
+    shape_keys: tuple[str, ...] = ("n_members", "hidden", "n_layers")
+
+    def __init__(self, n_members: int = 3, hidden: int = 256, n_layers: int = 3, learning_rate: float = 3e-4,
+                 seed: int = 0, device: str | th.device = "cpu"):
+        self._check_positive(n_members=n_members, hidden=hidden, n_layers=n_layers)
         if not learning_rate > 0:
             raise ValueError(f"The learning rate must be > 0, got {learning_rate}.")
-        self.obs_dim, self.skill_dim = int(obs_dim), int(skill_dim)
         self.n_members, self.hidden, self.n_layers = int(n_members), int(hidden), int(n_layers)
         self.learning_rate, self.seed = float(learning_rate), int(seed)
         self.device = th.device(device)
         with th.random.fork_rng(devices=[]):
             th.manual_seed(self.seed)
-            self.members = nn.ModuleList(
-                [reward_mlp(self.obs_dim + self.skill_dim, self.hidden, self.n_layers) for _ in range(self.n_members)]
-            ).to(self.device)
+            self.members = nn.ModuleList([self._member() for _ in range(self.n_members)]).to(self.device)
         self.optimizer = th.optim.Adam(self.members.parameters(), lr=self.learning_rate)
         #: Incremented by whoever updates the model (the preference callback), saved with it.
         self.version = 0
+
+    def _check_positive(self, **values: int) -> None:
+        for name, value in values.items():
+            if int(value) < 1:
+                raise ValueError(f"{type(self).__name__} needs {name} >= 1, got {value}.")
+
+    def _member(self) -> nn.Module:
+        """One freshly initialised member network."""
+        raise NotImplementedError
+
+    def transition_rewards(self, obs: Any, skills: Any, next_obs: Any) -> np.ndarray:
+        """The RL reward of skill transitions ``s --z--> s'``, batch ``(*batch, dim)`` -> ``(*batch)``."""
+        raise NotImplementedError
 
     # ------------------------------------------------------------------ configuration and files
 
     @property
     def config(self) -> dict[str, Any]:
         """Constructor arguments (without the device)."""
-        return {
-            "obs_dim": self.obs_dim,
-            "skill_dim": self.skill_dim,
-            "n_members": self.n_members,
-            "hidden": self.hidden,
-            "n_layers": self.n_layers,
-            "learning_rate": self.learning_rate,
-            "seed": self.seed,
-        }
+        return {"n_members": self.n_members, "hidden": self.hidden, "n_layers": self.n_layers,
+                "learning_rate": self.learning_rate, "seed": self.seed}
 
     def state_dict(self, include_optimizer: bool = True) -> dict[str, Any]:
         """Configuration, weights, version and (optionally) the optimiser state."""
@@ -205,7 +204,7 @@ class RewardEnsemble:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Load weights (and optimiser state when present) saved by :meth:`state_dict`."""
         config = state.get("config", {})
-        for key in ("obs_dim", "skill_dim", "n_members", "hidden", "n_layers"):
+        for key in self.shape_keys:
             if key in config and config[key] != getattr(self, key):
                 raise ValueError(f"Reward model {key} mismatch: saved {config[key]}, this model {getattr(self, key)}.")
         self.members.load_state_dict(state["members"])
@@ -218,12 +217,112 @@ class RewardEnsemble:
         atomic_torch_save(self.state_dict(include_optimizer), path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, device: str | th.device = "cpu") -> "RewardEnsemble":
+    def load(cls, path: str | os.PathLike, device: str | th.device = "cpu") -> "LearnedReward":
         """A model from a file written by :meth:`save`."""
         state = torch_load(path)
         model = cls(**state["config"], device=device)
         model.load_state_dict(state)
         return model
+
+    # ------------------------------------------------------------------ shared loops
+
+    def _map_chunks(self, x: th.Tensor, fn: Any) -> th.Tensor:
+        """``fn`` on rows of ``x`` (``(*batch, dim)``) in chunks of :data:`PREDICT_CHUNK`, without gradients."""
+        flat = x.reshape(-1, x.shape[-1])
+        with th.inference_mode():
+            out = th.cat([fn(flat[start : start + PREDICT_CHUNK]) for start in range(0, max(1, flat.shape[0]), PREDICT_CHUNK)])
+        return out.reshape((*x.shape[:-1], *out.shape[1:]))
+
+    def _fit(self, n: int, max_epochs: int, batch_size: int, target_accuracy: float, rng: np.random.Generator | None,
+             member_loss: Any, accuracy_total: float) -> "TrainResult":
+        """Epochs over ``n`` examples, each member on its own shuffle of them, early stopping on accuracy.
+
+        ``member_loss(member, rows)`` gives one member's loss on the examples ``rows`` and its correct
+        score there; an epoch's accuracy is the summed score over ``accuracy_total`` (0: undefined,
+        NaN, no early stop).
+        """
+        if max_epochs < 1 or batch_size < 1:
+            raise ValueError(f"max_epochs and batch_size must be >= 1, got {max_epochs} and {batch_size}.")
+        if n == 0:
+            raise ValueError("Cannot train the reward model without labels.")
+        rng = rng if rng is not None else np.random.default_rng(0)
+        self.members.train()
+        accuracy = loss_value = float("nan")
+        epoch = 0
+        for epoch in range(1, max_epochs + 1):
+            orders = th.as_tensor(np.stack([rng.permutation(n) for _ in range(self.n_members)]), device=self.device)
+            correct, total_loss = 0.0, 0.0
+            for start in range(0, n, batch_size):
+                idx = orders[:, start : start + batch_size]  # (members, b)
+                loss, member_correct = self._members_step(idx, member_loss)
+                total_loss += loss * idx.shape[1]
+                correct += member_correct
+            loss_value = total_loss / (n * self.n_members)
+            accuracy = correct / accuracy_total if accuracy_total else float("nan")
+            if accuracy_total and accuracy > target_accuracy:
+                break
+        self.members.eval()
+        return TrainResult(epochs=epoch, accuracy=float(accuracy), loss=float(loss_value))
+
+    def _check_labels(self, labels: Any, labels_type: type, sizes: tuple[str, ...]) -> None:
+        """Refuse a training set of another type, or whose ``sizes`` differ from this model's."""
+        if not isinstance(labels, labels_type):
+            raise ValueError(f"train() needs {labels_type.__name__}, got {type(labels).__name__}.")
+        theirs, ours = ({k: getattr(x, k) for k in sizes} for x in (labels, self))
+        if theirs != ours:
+            raise ValueError(f"Labels of {theirs} do not fit a {type(self).__name__} of {ours}.")
+
+    def _members_step(self, idx: th.Tensor, member_loss: Any) -> tuple[float, float]:
+        """One optimiser step on the summed member losses, member m on rows ``idx[m]``; returns loss and score."""
+        total = th.zeros((), device=self.device)
+        correct = 0.0
+        for member, rows in zip(self.members, idx):
+            loss, member_correct = member_loss(member, rows)
+            total = total + loss
+            correct += member_correct
+        self.optimizer.zero_grad()
+        total.backward()
+        self.optimizer.step()
+        return float(total.detach()), correct
+
+
+class RewardEnsemble(LearnedReward):
+    """An ensemble of reward networks r(s, z) learned from preferences over segments.
+
+    Inputs are raw states and skills (the skill env's action, in [-1, 1]).
+
+    :param obs_dim: size of a state
+    :param skill_dim: size of a skill
+    :param n_members: ensemble size; this and the further arguments as :class:`LearnedReward`'s
+    """
+
+    shape_keys = ("obs_dim", "skill_dim", *LearnedReward.shape_keys)
+
+    def __init__(
+        self,
+        obs_dim: int,
+        skill_dim: int,
+        n_members: int = 3,
+        hidden: int = 256,
+        n_layers: int = 3,
+        learning_rate: float = 3e-4,
+        seed: int = 0,
+        device: str | th.device = "cpu",
+    ):
+        self._check_positive(obs_dim=obs_dim, skill_dim=skill_dim)
+        self.obs_dim, self.skill_dim = int(obs_dim), int(skill_dim)
+        super().__init__(n_members, hidden, n_layers, learning_rate, seed, device)
+
+    def _member(self) -> nn.Module:
+        return reward_mlp(self.obs_dim + self.skill_dim, self.hidden, self.n_layers)
+
+    @property
+    def config(self) -> dict[str, Any]:
+        return {"obs_dim": self.obs_dim, "skill_dim": self.skill_dim, **super().config}
+
+    def transition_rewards(self, obs: Any, skills: Any, next_obs: Any = None) -> np.ndarray:
+        """r(s, z) of the state before the skill and the skill (the next state is not used)."""
+        return self.predict(obs, skills)
 
     # ------------------------------------------------------------------ predictions
 
@@ -251,13 +350,8 @@ class RewardEnsemble:
         A single state and skill give a 0-d array.
         """
         x = self._inputs(obs, skills)
-        flat = x.reshape(-1, x.shape[-1])
-        out = th.empty(flat.shape[0], dtype=th.float32, device=self.device)
-        with th.inference_mode():
-            for start in range(0, flat.shape[0], PREDICT_CHUNK):
-                chunk = flat[start : start + PREDICT_CHUNK]
-                out[start : start + PREDICT_CHUNK] = th.stack([m(chunk).squeeze(-1) for m in self.members]).mean(0)
-        return out.reshape(x.shape[:-1]).cpu().numpy()
+        mean = self._map_chunks(x, lambda chunk: th.stack([m(chunk).squeeze(-1) for m in self.members]).mean(0))
+        return mean.cpu().numpy()
 
     def _check_segments(self, obs: Any, skills: Any, name: str) -> None:
         shape = np.shape(obs)
@@ -306,58 +400,24 @@ class RewardEnsemble:
         :param target_accuracy: early-stopping accuracy
         :param rng: shuffling randomness (a fixed default when None)
         """
-        if not isinstance(labels, PreferenceLabels):
-            raise ValueError(f"train() needs PreferenceLabels, got {type(labels).__name__}.")
-        if (labels.obs_dim, labels.skill_dim) != (self.obs_dim, self.skill_dim):
-            raise ValueError(
-                f"Labels of states {labels.obs_dim} / skills {labels.skill_dim} do not fit a reward model of "
-                f"states {self.obs_dim} / skills {self.skill_dim}."
-            )
-        if max_epochs < 1 or batch_size < 1:
-            raise ValueError(f"max_epochs and batch_size must be >= 1, got {max_epochs} and {batch_size}.")
-        if len(labels) == 0:
-            raise ValueError("Cannot train the reward model without labels.")
-        rng = rng if rng is not None else np.random.default_rng(0)
+        self._check_labels(labels, PreferenceLabels, ("obs_dim", "skill_dim"))
         data = {k: th.as_tensor(v, device=self.device) for k, v in labels.arrays().items()}
-        n = len(labels)
         decisive = data["labels"] != 0.5
-        n_decisive = int(decisive.sum())
-        self.members.train()
-        accuracy = loss_value = float("nan")
-        epoch = 0
-        for epoch in range(1, max_epochs + 1):
-            orders = th.as_tensor(np.stack([rng.permutation(n) for _ in range(self.n_members)]), device=self.device)
-            correct, total_loss = 0.0, 0.0
-            for start in range(0, n, batch_size):
-                idx = orders[:, start : start + batch_size]  # (members, b)
-                loss, member_correct = self._member_step(data, idx, decisive)
-                total_loss += loss * idx.shape[1]
-                correct += member_correct
-            loss_value = total_loss / (n * self.n_members)
-            accuracy = correct / (n_decisive * self.n_members) if n_decisive else float("nan")
-            if n_decisive and accuracy > target_accuracy:
-                break
-        self.members.eval()
-        return TrainResult(epochs=epoch, accuracy=float(accuracy), loss=float(loss_value))
+        return self._fit(len(labels), max_epochs, batch_size, target_accuracy, rng,
+                         lambda member, rows: self._member_loss(data, decisive, member, rows),
+                         float(decisive.sum()) * self.n_members)
 
-    def _member_step(self, data: dict[str, th.Tensor], idx: th.Tensor, decisive: th.Tensor) -> tuple[float, float]:
-        """One optimiser step, member m on pairs ``idx[m]``; returns the summed loss and correct count."""
-        total = th.zeros((), device=self.device)
-        correct = 0.0
-        for m, member in enumerate(self.members):
-            rows = idx[m]
-            x0 = th.cat([data["obs0"][rows], data["skills0"][rows]], dim=-1)
-            x1 = th.cat([data["obs1"][rows], data["skills1"][rows]], dim=-1)
-            logits = member(x1).squeeze(-1).sum(-1) - member(x0).squeeze(-1).sum(-1)
-            target = data["labels"][rows]
-            total = total + F.binary_cross_entropy_with_logits(logits, target)
-            with th.no_grad():
-                keep = decisive[rows]
-                correct += float(((logits > 0).float() == target)[keep].sum())
-        self.optimizer.zero_grad()
-        total.backward()
-        self.optimizer.step()
-        return float(total.detach()), correct
+    @staticmethod
+    def _member_loss(data: dict[str, th.Tensor], decisive: th.Tensor, member: nn.Module,
+                     rows: th.Tensor) -> tuple[th.Tensor, float]:
+        """One member's Bradley-Terry loss on pairs ``rows`` and its correct count on the decisive ones."""
+        x0 = th.cat([data["obs0"][rows], data["skills0"][rows]], dim=-1)
+        x1 = th.cat([data["obs1"][rows], data["skills1"][rows]], dim=-1)
+        logits = member(x1).squeeze(-1).sum(-1) - member(x0).squeeze(-1).sum(-1)
+        target = data["labels"][rows]
+        with th.no_grad():
+            correct = float(((logits > 0).float() == target)[decisive[rows]].sum())
+        return F.binary_cross_entropy_with_logits(logits, target), correct
 
     def accuracy(self, labels: PreferenceLabels) -> float:
         """Share of decisive labels each member predicts right, averaged over members (NaN if none)."""

@@ -34,7 +34,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_skip.preferences._io import torch_load
-from sb3_skip.preferences.reward_model import RewardEnsemble
+from sb3_skip.preferences.reward_model import LearnedReward, RewardEnsemble
 
 
 class PreferenceRewardWrapper(gym.Wrapper):
@@ -66,8 +66,8 @@ class PreferenceRewardWrapper(gym.Wrapper):
             raise ValueError(f"PreferenceRewardWrapper needs a flat Box observation space, got {obs_space}.")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
             raise ValueError(f"PreferenceRewardWrapper needs a flat Box action space (skills or atomic actions), got {action_space}.")
-        self.reward_model = RewardEnsemble(obs_space.shape[0], action_space.shape[0], n_members=n_members,
-                                           hidden=hidden, n_layers=n_layers, seed=seed)
+        self.reward_model = self._build_model(obs_space.shape[0], action_space.shape[0], n_members=n_members,
+                                              hidden=hidden, n_layers=n_layers, seed=seed)
         self.reward_model_path = None if reward_model_path is None else Path(reward_model_path)
         self.record_segments = record_segments
         self._file_id: tuple[int, int, int] | None = None
@@ -76,6 +76,10 @@ class PreferenceRewardWrapper(gym.Wrapper):
         self._maybe_reload()
 
     # ------------------------------------------------------------------ the model
+
+    def _build_model(self, obs_dim: int, skill_dim: int, **kwargs: Any) -> LearnedReward:
+        """The initial learned reward (a subclass rewards with another model, e.g. the sparse ablation's)."""
+        return RewardEnsemble(obs_dim, skill_dim, **kwargs)
 
     @property
     def reward_model_version(self) -> int:
@@ -136,7 +140,7 @@ class PreferenceRewardWrapper(gym.Wrapper):
         obs_before, stage_before = self._obs, self._stage
         qpos_before, qvel_before = self._sim_state() if self.record_segments else (None, None)
         obs, true_reward, terminated, truncated, info = self.env.step(action)
-        reward = float(self.reward_model.predict(obs_before, skill))
+        reward = float(self.reward_model.transition_rewards(obs_before, skill, np.asarray(obs)))
         info = dict(info)
         info["true_reward"] = float(true_reward)
         stage_after = int(info.get("subtasks_completed", stage_before))

@@ -300,11 +300,13 @@ class SegmentBuffer:
         return pairs
 
     def transitions(self) -> dict[str, np.ndarray]:
-        """Every kept transition: ``obs``, ``skills``, ``true_rewards`` (for diagnostics)."""
+        """Every kept transition: ``obs``, ``next_obs``, ``skills``, ``true_rewards`` (for diagnostics)."""
         if not self.episodes:
-            return {"obs": np.zeros((0, 0), np.float32), "skills": np.zeros((0, 0), np.float32), "true_rewards": np.zeros(0)}
+            empty = np.zeros((0, 0), np.float32)
+            return {"obs": empty, "next_obs": empty, "skills": empty, "true_rewards": np.zeros(0)}
         return {
             "obs": np.concatenate([e.boundary_obs[:-1] for e in self.episodes]),
+            "next_obs": np.concatenate([e.boundary_obs[1:] for e in self.episodes]),
             "skills": np.concatenate([e.skills for e in self.episodes]),
             "true_rewards": np.concatenate([e.true_rewards for e in self.episodes]),
         }

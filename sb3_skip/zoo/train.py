@@ -18,15 +18,20 @@ Their ``n_timesteps`` count env steps.
 ``preferences.yml`` into the entry: a :class:`~sb3_skip.preferences.PreferenceRewardWrapper` after
 the skill env (the agent gets the learned reward only) and a
 :class:`~sb3_skip.preferences.PreferenceCallback` (query sessions, reward-model training,
-relabelling), both pointed at one state folder.
+relabelling), both pointed at one state folder. ``--reward sparse`` (the paper's ablation with a
+learned sparse subtask-completion reward, same query budget) merges the ``sparse_reward`` block of
+``preferences.yml`` instead: a :class:`~sb3_skip.preferences.SparseRewardWrapper` and a
+:class:`~sb3_skip.preferences.SparseRewardCallback` (queries on single states, a subtask
+classifier, the same relabelling and no-leak guarantees).
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import yaml
 
@@ -35,7 +40,7 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
 #: Packaged files that are not one algorithm's hyperparameters.
 _NOT_ALGORITHMS = ("preferences",)
 #: The reward sources of ``sb3-skip train --reward``.
-REWARDS = ("true", "preferences")
+REWARDS = ("true", "preferences", "sparse")
 #: Zoo algorithms with a replay buffer (the preference callback relabels it).
 OFF_POLICY = ("sac", "prior_sac", "tqc", "td3", "atomic_sac", "flat_sac")
 #: Algorithms whose prior must be a flat behaviour prior given with ``--skills``.
@@ -45,6 +50,34 @@ FLAT_PRIOR_COMMAND = ("sb3-skip extract --model flat --expert-only --weighting n
                       "--dataset data/kitchen-noisy-v0 --out flat.pt")
 #: Keys of ``preferences.yml`` that the env wrapper needs too.
 _WRAPPER_KEYS = {"n_members": "n_members", "hidden": "hidden", "n_layers": "n_layers", "reward_seed": "seed"}
+
+
+class LearnedRewardKind(NamedTuple):
+    """How ``--reward`` of a learned reward is wired into a zoo entry.
+
+    :param name: what its settings are called in errors
+    :param block: its settings block in ``preferences.yml``
+    :param folder: default state folder under the log folder
+    :param wrapper: the env wrapper's class path
+    :param callback: the callback's class path
+    """
+
+    name: str
+    block: str
+    folder: str
+    wrapper: str
+    callback: str
+
+
+#: The learned rewards of ``--reward``: SkiP's preferences and the ablation's sparse subtask reward.
+LEARNED_REWARDS = {
+    "preferences": LearnedRewardKind("preference", "default", "preferences",
+                                     "sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper",
+                                     "sb3_skip.preferences.callback.PreferenceCallback"),
+    "sparse": LearnedRewardKind("sparse-reward", "sparse_reward", "sparse_reward",
+                                "sb3_skip.preferences.sparse_reward.SparseRewardWrapper",
+                                "sb3_skip.preferences.sparse_reward.SparseRewardCallback"),
+}
 
 
 def _sample_prior_sac_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -89,37 +122,54 @@ def in_skill_space(entry: dict[str, Any]) -> bool:
     return any(str(next(iter(w)) if isinstance(w, dict) else w).endswith("SkillEnv") for w in _items(entry.get("env_wrapper")))
 
 
-def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict[str, Any]) -> dict[str, Any]:
-    """Add the preference reward wrapper and callback to a resolved zoo entry (in place).
+def _learned_reward_settings(configs: dict[str, Any], block: str, entry: dict[str, Any], env_id: str) -> dict[str, Any]:
+    """A block of ``preferences.yml`` with its overrides: ``atomic`` (no skill env), then the env id's block.
+
+    The ``sparse_reward`` block takes only the overrides of keys it has (the budget and schedule they
+    share), so an env block sets the label budget of both learned rewards.
+    """
+    base = dict(configs[block])
+    overrides = {**({} if in_skill_space(entry) else configs.get("atomic") or {}), **(configs.get(env_id) or {})}
+    if block != "default":
+        overrides = {k: v for k, v in overrides.items() if k in base}
+    return {**base, **overrides}
+
+
+def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict[str, Any],
+                    reward: str = "preferences") -> dict[str, Any]:
+    """Add a learned reward's env wrapper and callback to a resolved zoo entry (in place).
 
     :param entry: the algorithm's entry for ``env_id``
     :param algo: the zoo algorithm (must have a replay buffer)
     :param env_id: the kitchen task id
-    :param options: ``state_dir`` (required), ``teacher``, ``seed`` and any key of ``preferences.yml``
-        (``label_budget``, ``query_batch``, ``session_every``, ``sampling``, ...); None values keep the file's
+    :param options: ``state_dir`` (required), ``teacher``, ``seed`` and any key of the reward's block of
+        ``preferences.yml`` (``label_budget``, ``query_batch``, ``session_every``, ...); None values keep the file's
+    :param reward: a key of :data:`LEARNED_REWARDS`: ``preferences`` or ``sparse``
     :return: the callback's keyword arguments
     """
     from sb3_skip.envs.kitchen import TASKS
 
+    kind = LEARNED_REWARDS[reward]
     if algo not in OFF_POLICY:
-        raise ValueError(f"--reward preferences needs an off-policy algorithm with a replay buffer ({', '.join(OFF_POLICY)}), "
+        raise ValueError(f"--reward {reward} needs an off-policy algorithm with a replay buffer ({', '.join(OFF_POLICY)}), "
                          f"got --algo {algo}.")
     with open(CONFIG_DIR / "preferences.yml") as f:
         configs = yaml.load(f, Loader=yaml.UnsafeLoader)
-    atomic = {} if in_skill_space(entry) else configs.get("atomic") or {}
-    settings = {**configs["default"], **atomic, **(configs.get(env_id) or {})}
+    settings = _learned_reward_settings(configs, kind.block, entry, env_id)
     options = dict(options)
     state_dir = Path(options.pop("state_dir")).resolve()
     unknown = sorted(set(options) - set(settings) - {"teacher", "seed"})
     if unknown:
-        raise ValueError(f"Unknown preference settings {unknown}; preferences.yml has {sorted(settings)}.")
+        raise ValueError(f"Unknown {kind.name} settings {unknown}; preferences.yml ({kind.block}) has {sorted(settings)}.")
     settings.update({k: v for k, v in options.items() if v is not None})
     reward_model_path = str(state_dir / "reward_model.pt")
     subtasks = next((list(t.subtasks) for t in TASKS.values() if t.env_id == env_id), None)
     if subtasks is None:
-        raise ValueError(f"--reward preferences needs a kitchen task env, got {env_id}.")
+        raise ValueError(f"--reward {reward} needs a kitchen task env, got {env_id}.")
     wrapper = {"reward_model_path": reward_model_path, **{new: settings[old] for old, new in _WRAPPER_KEYS.items()}}
-    entry["env_wrapper"] = [*_items(entry.get("env_wrapper")), {"sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper": wrapper}]
+    if reward == "sparse":
+        wrapper["n_subtasks"] = len(subtasks)
+    entry["env_wrapper"] = [*_items(entry.get("env_wrapper")), {kind.wrapper: wrapper}]
     callback = {
         "teacher": settings.pop("teacher", "scripted"),
         "seed": int(settings.pop("seed", 0) or 0),
@@ -129,7 +179,10 @@ def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict
         "subtasks": subtasks,
         "task": env_id,
     }
-    entry["callback"] = [*_items(entry.get("callback")), {"sb3_skip.preferences.callback.PreferenceCallback": callback}]
+    entry["callback"] = [*_items(entry.get("callback")), {kind.callback: callback}]
+    # A bad setting (e.g. a teacher the sparse reward has not) fails now, not after the envs started.
+    module, _, name = kind.callback.rpartition(".")
+    getattr(importlib.import_module(module), name)(**callback)
     return callback
 
 
@@ -179,6 +232,7 @@ def resolve_config(
     folder: str | os.PathLike,
     preferences: dict[str, Any] | None = None,
     bc: dict[str, Any] | None = None,
+    reward: str = "preferences",
 ) -> Path:
     """Write the packaged hyperparameters of one algorithm and env, with the skills filled in.
 
@@ -190,6 +244,7 @@ def resolve_config(
     :param preferences: learn the reward from preferences with these options (see :func:`add_preferences`);
         None trains on the env's true reward
     :param bc: behaviour-cloning pre-training options (see :func:`add_behaviour_cloning`)
+    :param reward: with ``preferences`` options, which learned reward: ``preferences`` or ``sparse``
     :return: the file to pass as ``--conf-file``
     """
     source = CONFIG_DIR / f"{algo}.yml"
@@ -215,7 +270,7 @@ def resolve_config(
         entry["skills"] = skills
     add_behaviour_cloning(entry, algo, bc or {}, preferences is not None)
     if preferences is not None:
-        add_preferences(entry, algo, env_id, preferences)
+        add_preferences(entry, algo, env_id, preferences, reward)
     out = Path(folder) / ".sb3_skip" / f"{algo}_{env_id}.yml"
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w") as f:
@@ -238,10 +293,11 @@ def train(
     :param env_id: registered kitchen task id
     :param skills: skill checkpoint path, or ``None`` for the embedded default
     :param zoo_args: further arguments for ``rl_zoo3.train`` (``-n``, ``-f``, ``--seed``, ``-params`` ...)
-    :param reward: ``true`` (the env's reward) or ``preferences`` (learned from a teacher's preferences)
-    :param preferences: with ``preferences``: ``teacher``, ``state_dir`` (default
-        ``<log folder>/preferences/<algo>_<env>[_seed<seed>]``; an existing state there is resumed) and
-        overrides of ``preferences.yml`` (``label_budget``, ``query_batch``, ...)
+    :param reward: ``true`` (the env's reward), ``preferences`` (learned from a teacher's preferences) or
+        ``sparse`` (the ablation: a learned sparse subtask-completion reward)
+    :param preferences: with a learned reward: ``teacher``, ``state_dir`` (default
+        ``<log folder>/<preferences|sparse_reward>/<algo>_<env>[_seed<seed>]``; an existing state there is
+        resumed) and overrides of the reward's block of ``preferences.yml`` (``label_budget``, ``query_batch``, ...)
     :param bc: behaviour-cloning pre-training of ``atomic_sac``: ``dataset`` (folder or Minari id) and
         ``gradient_steps``
     """
@@ -262,16 +318,16 @@ def train(
         if arg == "--seed" and i + 1 < len(zoo_args):
             seed = int(zoo_args[i + 1])
     options = None
-    if reward == "preferences":
+    if reward in LEARNED_REWARDS:
         options = dict(preferences or {})
         if not options.get("state_dir"):
             suffix = "" if seed is None else f"_seed{seed}"
-            options["state_dir"] = str(Path(folder) / "preferences" / f"{algo}_{env_id}{suffix}")
+            options["state_dir"] = str(Path(folder) / LEARNED_REWARDS[reward].folder / f"{algo}_{env_id}{suffix}")
         if options.get("seed") is None and seed is not None:
             options["seed"] = seed
     elif preferences:
-        raise ValueError("Preference options apply only with --reward preferences.")
-    conf = resolve_config(algo, env_id, skills, folder, options, bc)
+        raise ValueError("Preference options apply only with --reward preferences or sparse.")
+    conf = resolve_config(algo, env_id, skills, folder, options, bc, reward=reward)
     argv = ["rl_zoo3.train", "--algo", algo, "--env", env_id, "--gym-packages", "sb3_skip", "--conf-file", str(conf), *zoo_args]
     saved = sys.argv
     sys.argv = argv

@@ -7,6 +7,7 @@
 # space (no skill env: atomic_sac, flat_sac); a block named after an env id overrides some keys of both.
 # Step counts are agent steps (skill steps: one skill = 10 env steps), like n_timesteps.
 # --label-budget, --query-batch, --session-every and --sampling override the values here.
+# `sparse_reward` (below) holds the settings of the sparse-reward ablation, `--reward sparse`.
 
 default:
   label_budget: 1000        # queries that may be asked in all (skipped ones count); the paper: 300-1k
@@ -39,6 +40,31 @@ atomic:
   segment_length: 50        # atomic transitions = 50 env steps
   session_every: 33330      # env steps (as SkiP's 3333 skill steps)
   answer_poll_every: 5000
+
+# The paper's ablation "SkiP with a learned sparse subtask-completion reward" (`--reward sparse`):
+# the same loop and label budget, but a label is ONE state and its stage (leading subtasks completed,
+# the scripted teacher reads it from the env), a classifier ensemble learns p(subtask i done | s), and
+# a skill transition s -> s' earns max(0, stage(s') - stage(s)) (1 per newly completed subtask).
+# It merges SparseRewardWrapper + SparseRewardCallback (sb3_skip/preferences/sparse_reward.py).
+# `default` does not apply; `atomic` and the env id blocks override the keys listed here.
+sparse_reward:
+  label_budget: 1000        # states that may be queried in all: as many labels as the preference runs
+  query_batch: 128          # states per session
+  session_every: 3333       # agent steps between sessions, as for preferences
+  first_session: null       # null = the algorithm's learning_starts
+  end_share: 0.5            # share of queries on an episode's last state (where completions are), else
+                            # the state after a uniform skill of a recent episode
+  max_episodes: 100         # the query pool: the most recent complete episodes
+  max_epochs: 200           # classifier epochs per session at most ...
+  target_accuracy: 0.97     # ... stopping once the balanced training stage accuracy exceeds this
+  train_batch_size: 128
+  n_members: 3              # classifier ensemble: 3 MLPs over s, 3 x 256, LeakyReLU, one sigmoid per subtask
+  hidden: 256
+  n_layers: 3
+  learning_rate: !!float 1e-3  # few labels, sharp boundaries: 3e-4 underfitted hand-made data in 150 epochs
+  reward_seed: 0            # the initial classifier (rewards nothing), identical in every env process
+  min_episodes: 2
+  verbose: 1
 
 KitchenMicrowave-v0: {}
 KitchenKettle-v0: {}
