@@ -11,7 +11,6 @@ import json
 import sys
 import textwrap
 
-import numpy as np
 import pytest
 
 from sb3_skip.benchmark import METHODS, PROFILES, ResultsStore, build_grid, run_benchmark, train_command

@@ -7,11 +7,9 @@ between sessions (``answer_poll_every``) and waiting once for ``min_answers`` be
 import threading
 import time
 
-import gymnasium as gym
 import httpx
 import numpy as np
 import pytest
-from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
@@ -23,33 +21,10 @@ from sb3_skip.labelling.worker import start_worker_process
 from sb3_skip.preferences.callback import PreferenceCallback
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
 from sb3_skip.preferences.store import PreferenceStore
+from fakes import FakeSkillEnv
 
 NET = {"hidden": 32, "n_layers": 2}
 TOKEN = "trainer-test-token-0123456789"
-
-
-class FakeSkillEnv(gym.Env):
-    """Skill-env-sized spaces (59-dim kitchen state, 10-dim skill); the skill's first entry opens the microwave."""
-
-    observation_space = spaces.Box(-np.inf, np.inf, (59,), np.float64)
-    action_space = spaces.Box(-1.0, 1.0, (10,), np.float32)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.t, self.stage = 0, 0
-        self.state = 0.1 * self.np_random.normal(size=59)
-        self.state[31] = 0.0
-        return self.state.copy(), {"subtasks_completed": 0}
-
-    def step(self, action):
-        self.t += 1
-        a = np.clip(action, -1, 1)
-        self.state[31] -= 0.06 * (a[0] + 1.0)
-        self.state[:10] += 0.05 * a
-        reward = 0.0
-        if self.stage == 0 and abs(self.state[31] + 0.75) < 0.3:
-            self.stage, reward = 1, 1.0
-        return self.state.copy(), reward, self.stage == 1, self.t >= 10, {"subtasks_completed": self.stage}
 
 
 def _agent(state_dir):

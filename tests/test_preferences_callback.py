@@ -1,6 +1,5 @@
 """The preference callback: sessions, relabelling (wrap-around included), no true-reward leak, resume, errors."""
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -14,32 +13,9 @@ from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buf
 from sb3_skip.preferences.reward_model import RewardEnsemble
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
 from sb3_skip.preferences.store import PreferenceStore
+from fakes import FakeSkillEnv
 
 NET = {"hidden": 32, "n_layers": 2}
-
-
-class FakeSkillEnv(gym.Env):
-    """Skill-env-sized spaces (59-dim kitchen state, 10-dim skill); the skill's first entry opens the microwave."""
-
-    observation_space = spaces.Box(-np.inf, np.inf, (59,), np.float64)
-    action_space = spaces.Box(-1.0, 1.0, (10,), np.float32)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.t, self.stage = 0, 0
-        self.state = 0.1 * self.np_random.normal(size=59)
-        self.state[31] = 0.0
-        return self.state.copy(), {"subtasks_completed": 0}
-
-    def step(self, action):
-        self.t += 1
-        a = np.clip(action, -1, 1)
-        self.state[31] -= 0.06 * (a[0] + 1.0)
-        self.state[:10] += 0.05 * a
-        reward = 0.0
-        if self.stage == 0 and abs(self.state[31] + 0.75) < 0.3:
-            self.stage, reward = 1, 1.0
-        return self.state.copy(), reward, self.stage == 1, self.t >= 10, {"subtasks_completed": self.stage}
 
 
 def _env(state_dir):

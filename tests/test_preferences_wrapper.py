@@ -1,6 +1,5 @@
 """The reward wrapper: learned reward from the first step, true reward in info only, newest model in every env."""
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -8,33 +7,7 @@ from gymnasium import spaces
 
 from sb3_skip.preferences.reward_model import RewardEnsemble
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
-
-
-class FakeSkillEnv(gym.Env):
-    """Skill-env-sized spaces (59-dim kitchen state, 10-dim skill); the skill's first entry opens the microwave."""
-
-    observation_space = spaces.Box(-np.inf, np.inf, (59,), np.float64)
-    action_space = spaces.Box(-1.0, 1.0, (10,), np.float32)
-
-    def __init__(self, horizon=10):
-        self.horizon = horizon
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self.t, self.stage = 0, 0
-        self.state = 0.1 * self.np_random.normal(size=59)
-        self.state[31] = 0.0
-        return self.state.copy(), {"subtasks_completed": 0}
-
-    def step(self, action):
-        self.t += 1
-        a = np.clip(action, -1, 1)
-        self.state[31] -= 0.1 * (a[0] + 1.0)
-        self.state[:10] += 0.05 * a
-        reward = 0.0
-        if self.stage == 0 and abs(self.state[31] + 0.75) < 0.3:
-            self.stage, reward = 1, 1.0
-        return self.state.copy(), reward, self.stage == 1, self.t >= self.horizon, {"subtasks_completed": self.stage}
+from fakes import FakeSkillEnv
 
 
 def _perturbed(version, seed):
@@ -47,7 +20,7 @@ def _perturbed(version, seed):
 
 
 def test_the_agent_gets_the_learned_reward_and_the_true_reward_only_goes_to_info():
-    env = PreferenceRewardWrapper(FakeSkillEnv(), seed=0)
+    env = PreferenceRewardWrapper(FakeSkillEnv(speed=0.1), seed=0)
     initial = RewardEnsemble(59, 10, seed=0)  # the same random initial model, before any label
     obs, _ = env.reset(seed=0)
     true_rewards = []
@@ -70,7 +43,7 @@ def test_the_agent_gets_the_learned_reward_and_the_true_reward_only_goes_to_info
 def test_sb3_check_env_passes():
     from stable_baselines3.common.env_checker import check_env
 
-    check_env(PreferenceRewardWrapper(FakeSkillEnv()), warn=True)
+    check_env(PreferenceRewardWrapper(FakeSkillEnv(speed=0.1)), warn=True)
 
 
 def test_bad_spaces_are_refused():
@@ -79,7 +52,7 @@ def test_bad_spaces_are_refused():
 
     with pytest.raises(ValueError, match="flat Box observation space"):
         PreferenceRewardWrapper(DictObs())
-    env = PreferenceRewardWrapper(FakeSkillEnv())
+    env = PreferenceRewardWrapper(FakeSkillEnv(speed=0.1))
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(10))
     with pytest.raises(FileNotFoundError):
@@ -94,7 +67,7 @@ def test_every_subprocess_env_uses_the_newest_model(tmp_path):
     def make():
         # A forked child must not use the OpenMP pool the parent already started (it deadlocks).
         th.set_num_threads(1)
-        return PreferenceRewardWrapper(FakeSkillEnv(), reward_model_path=path, seed=0)
+        return PreferenceRewardWrapper(FakeSkillEnv(speed=0.1), reward_model_path=path, seed=0)
 
     venv = SubprocVecEnv([make] * 2, start_method="fork")
     try:

@@ -17,7 +17,8 @@ from sb3_skip.preferences._io import torch_load
 from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buffer
 from sb3_skip.preferences.sparse_reward import SparseRewardCallback, SparseRewardWrapper, StateQueryStore
 from sb3_skip.preferences.subtask_classifier import SubtaskClassifier, SubtaskLabels
-from test_preferences_callback import NET, FakeSkillEnv
+from fakes import FakeSkillEnv
+from test_preferences_callback import NET
 
 OBS = 6
 #: A faster learning rate than the runs' keeps these trainings to seconds.

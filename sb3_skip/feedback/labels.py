@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import sqlite3
 import time
 from contextlib import closing
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
+
+from sb3_skip.database import SQLiteStore
 
 #: The two trajectory labels and their numeric targets for the classifier.
 LABELS: dict[str, int] = {"noisy": 0, "structured": 1}
@@ -92,23 +92,13 @@ def _states_from_bytes(data: bytes) -> tuple[np.ndarray, np.ndarray]:
         return f["qpos"], f["qvel"]
 
 
-class TrajectoryLabelStore:
+class TrajectoryLabelStore(SQLiteStore):
     """Structured / noisy labels of offline trajectories, in an SQLite file.
 
     :param path: the database file (created with its folder if missing)
     """
 
-    def __init__(self, path: str | os.PathLike):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with closing(self._connect()) as db, db:
-            db.execute("PRAGMA journal_mode=WAL")
-            db.executescript(_SCHEMA)
-
-    def _connect(self) -> sqlite3.Connection:
-        db = sqlite3.connect(self.path, timeout=30)
-        db.execute("PRAGMA synchronous=FULL")
-        return db
+    SCHEMA = _SCHEMA
 
     def get(self, episode_id: str) -> tuple[str, str, float] | None:
         """``(label, annotator, created_at)`` of one episode, or None when it has no label."""

@@ -159,10 +159,7 @@ class StateQueryStore(PreferenceStore):
     :param path: the database file (created with its folder if missing)
     """
 
-    def __init__(self, path: str | os.PathLike):
-        super().__init__(path)
-        with closing(self._connect()) as db, db:
-            db.executescript(_STATE_SCHEMA)
+    SCHEMA = PreferenceStore.SCHEMA + _STATE_SCHEMA
 
     def record_state(self, run: str, task: str, query: StateQuery, stage: int | None, annotator: str,
                      meta: dict[str, Any] | None = None) -> int:

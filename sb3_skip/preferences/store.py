@@ -14,14 +14,13 @@ shown or re-used later. A pair is posted once per run; an answered query is neve
 from __future__ import annotations
 
 import json
-import os
 import sqlite3
 import time
 from contextlib import closing
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Iterable
 
+from sb3_skip.database import SQLiteStore
 from sb3_skip.preferences.reward_model import check_label
 from sb3_skip.preferences.segments import Segment
 
@@ -95,24 +94,13 @@ def pair_key(seg0: Segment, seg1: Segment) -> str:
     return f"{seg0.key}|{seg1.key}"
 
 
-class PreferenceStore:
+class PreferenceStore(SQLiteStore):
     """Preference queries and answers in an SQLite file.
 
     :param path: the database file (created with its folder if missing)
     """
 
-    def __init__(self, path: str | os.PathLike):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with closing(self._connect()) as db, db:
-            db.execute("PRAGMA journal_mode=WAL")
-            db.executescript(_SCHEMA)
-
-    def _connect(self) -> sqlite3.Connection:
-        db = sqlite3.connect(self.path, timeout=30)
-        db.execute("PRAGMA synchronous=FULL")
-        db.execute("PRAGMA foreign_keys=ON")
-        return db
+    SCHEMA = _SCHEMA
 
     # ------------------------------------------------------------------ writing
 
