@@ -152,3 +152,14 @@ def test_bad_grid_input_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="pass --dataset DIR"):
         prepare_skills(["none"], tmp_path, None)
     assert prepare_skills(["skip"], tmp_path, None) == {"skip": None}, "skip falls back to the embedded default"
+
+
+def test_the_grid_runs_on_ray_one_task_per_run(tmp_path, fake):
+    ray = pytest.importorskip("ray", reason="the optional Ray extra (pip install -e '.[ray]')")
+    try:
+        run_benchmark("quick", tmp_path / "results", ray_address="local", skills_dir=fake["skills_dir"], tasks=["m"],
+                      env_steps=20_000, command=fake["command"], report=lambda line: None)
+    finally:
+        ray.shutdown()
+    assert len(_calls(fake)) == 3
+    assert len(ResultsStore(tmp_path / "results").results()) == 3
