@@ -113,6 +113,8 @@ def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):
     # Environment steps, not agent steps: skill-space runs evaluate every 1,000 agent steps = 10,000 env steps.
     result = json.loads((out / "runs" / "skip__m__seed0" / "result.json").read_text())
     assert result["eval"]["env_steps"] == [10_000, 20_000]
+    assert 0 < result["cpu_s"] < result["wall_s"] * 2, "the run's own CPU time (os.wait4), not its neighbours'"
+    assert (out / "results.csv").read_text().splitlines()[0].endswith("wall_min,cpu_min")
 
 
 def test_claims_are_checked_with_their_rules():

@@ -101,8 +101,10 @@ PROFILES: dict[str, Profile] = {
         tasks=("m", "k"),
         seeds=(0,),
         env_steps=100_000,
-        note="100k env steps per run (the first 50k are the prior warm-up of the skill-space SAC): "
-        "six runs of about 15-25 minutes, two at a time on a 2-core machine, about an hour.",
+        note="100k env steps per run (the first 50k are the prior warm-up of the skill-space SAC), sized for "
+        "about an hour on an otherwise idle 2-core machine: six single-threaded runs, two at a time "
+        "(`sb3-skip quickstart`, 80k env steps of the same kind, used 14 CPU-minutes). Wall and CPU minutes "
+        "of each run are in results.csv.",
     ),
     "paper": Profile(
         "paper",

@@ -43,6 +43,7 @@ def run_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "final_subtasks": r.get("final_subtasks"), "final_success": r.get("final_success"),
             "best_success": r.get("best_success"), "labels_used": r.get("labels_used"),
             "train_episodes": len(r["train"]["env_steps"]), "wall_min": round(r["wall_s"] / 60, 1),
+            "cpu_min": None if r.get("cpu_s") is None else round(r["cpu_s"] / 60, 1),
         })
     return sorted(rows, key=lambda row: (list(TASKS).index(row["task"]), _method_order(row["method"]), row["seed"]))
 

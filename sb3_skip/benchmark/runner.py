@@ -89,6 +89,15 @@ def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
     }
 
 
+def _wait(process: subprocess.Popen) -> tuple[int, float | None]:
+    """Exit status and CPU seconds of a finished child (its own, even with other runs in parallel)."""
+    if not hasattr(os, "wait4"):  # not on Windows
+        return process.wait(), None
+    _, status, usage = os.wait4(process.pid, 0)
+    process.returncode = os.waitstatus_to_exitcode(status)
+    return process.returncode, round(usage.ru_utime + usage.ru_stime, 1)
+
+
 def run_one(spec_dict: dict[str, Any], root: str, skills: dict[str, str | None], dataset: str | None,
             command: list[str] | None = None) -> dict[str, Any]:
     """Run one grid cell to the end and record its result (also what a Ray task calls).
@@ -112,11 +121,12 @@ def run_one(spec_dict: dict[str, Any], root: str, skills: dict[str, str | None],
     with open(run_dir / "train.log", "w") as log:
         log.write(" ".join(argv) + "\n")
         log.flush()
-        rc = subprocess.call(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run_dir)
+        process = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run_dir)
+        rc, cpu = _wait(process)
     wall = time.time() - start
     if rc != 0:
         return {"run_id": spec.run_id, "error": f"exit status {rc}; see {run_dir / 'train.log'}", "wall_s": wall}
-    result = {"run_id": spec.run_id, "command": ["sb3-skip", *args], "wall_s": round(wall, 1),
+    result = {"run_id": spec.run_id, "command": ["sb3-skip", *args], "wall_s": round(wall, 1), "cpu_s": cpu,
               **read_run(run_dir, spec)}
     store.finish(spec, result)
     return result
