@@ -165,6 +165,7 @@ def test_sessions_learn_the_sparse_reward_and_no_true_reward_reaches_the_buffer(
     # Every query and answer is in the store; the answers are the recorded stages.
     answers = StateQueryStore(tmp_path / "preferences.db").state_answers()
     assert len(answers) == 40 and len({a["key"] for a in answers}) == 40
+    assert StateQueryStore(tmp_path / "preferences.db").counts() == {"open": 0, "answered": 40, "skipped": 0}
     assert all(a["stage"] == a["meta"]["true_stage"] and a["annotator"] == "scripted" for a in answers)
     assert sum(a["stage"] for a in answers) > 0  # the end-of-episode share brings positives
     np.testing.assert_array_equal(np.stack([a["obs"] for a in answers]), callback.labels.arrays()["obs"])

@@ -47,14 +47,17 @@ def _training_curve(monitor_csv: Path) -> dict[str, list[float]]:
     return {"env_steps": steps, "subtasks": subtasks, "success": success}
 
 
-def _labels_used(run_dir: Path) -> int | None:
-    """Answered queries in the run's preference store(s); None for a run without a teacher."""
+def _labels_used(run_dir: Path, spec: RunSpec) -> int | None:
+    """Answered queries in the run's store(s) (preference pairs or, with ``--reward sparse``, states);
+    None for a run without a teacher."""
     stores = sorted(run_dir.rglob("preferences.db"))
     if not stores:
         return None
-    from sb3_skip.preferences.store import PreferenceStore
-
-    return int(sum(PreferenceStore(path).counts()["answered"] for path in stores))
+    if METHODS[spec.method].reward == "sparse":
+        from sb3_skip.preferences.sparse_reward import StateQueryStore as Store
+    else:
+        from sb3_skip.preferences.store import PreferenceStore as Store
+    return int(sum(Store(path).counts()["answered"] for path in stores))
 
 
 def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
@@ -85,7 +88,7 @@ def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
         "final_subtasks": float(np.mean(last)) if last else None,
         "final_success": float(np.mean(last_success)) if last_success else None,
         "best_success": max(evaluation["success"]) if evaluation["success"] else None,
-        "labels_used": _labels_used(run_dir),
+        "labels_used": _labels_used(run_dir, spec),
     }
 
 

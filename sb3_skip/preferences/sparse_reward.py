@@ -178,6 +178,16 @@ class StateQueryStore(PreferenceStore):
             return int(db.execute("SELECT id FROM state_queries WHERE run = ? AND state_key = ?",
                                   (run, query.key)).fetchone()[0])
 
+    def counts(self, run: str | None = None) -> dict[str, int]:
+        """Number of queries by status: preference queries plus state queries (answered or skipped)."""
+        counts = super().counts(run)
+        sql = "SELECT stage IS NULL, COUNT(*) FROM state_queries" + ("" if run is None else " WHERE run = ?")
+        with closing(self._connect()) as db:
+            found = dict(db.execute(sql + " GROUP BY stage IS NULL", () if run is None else (run,)).fetchall())
+        counts["answered"] += int(found.get(0, 0))
+        counts["skipped"] += int(found.get(1, 0))
+        return counts
+
     def state_answers(self, run: str | None = None) -> list[dict[str, Any]]:
         """Every state query (of one run), oldest first: ``id, run, task, key, obs, stage, annotator, meta``."""
         sql = "SELECT id, run, task, state_key, state, stage, annotator, meta FROM state_queries"
