@@ -92,6 +92,9 @@ def test_resume_skips_finished_runs_and_restarts_killed_ones(tmp_path, fake, mon
 
     _run(tmp_path, fake)
     assert len(_calls(fake)) == 7, "a finished grid runs nothing"
+    with pytest.raises(ValueError, match="made with other settings .*env_steps: 20000 there, 30000 now"):
+        run_benchmark("quick", tmp_path / "results", skills_dir=fake["skills_dir"], env_steps=30_000,
+                      command=fake["command"], report=lambda line: None)
 
 
 def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):
@@ -108,6 +111,7 @@ def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):
     assert len((out / "curves.csv").read_text().splitlines()) == 1 + 6 * 2  # 2 evaluations per 20k-step run
     text = path.read_text()
     assert "| m | SkiP | 1 | 20,000 | 1.00 +- 0.00 | 100% +- 0% |" in text
+    assert "**20,000 env steps per run**" in text and "6 of 6 runs finished" in text and "--env-steps 20000" in text
     assert "Without feedback in extraction no task is solved**: solved 0 of 2" in text and "holds" in text
     assert docs.read_text().count("](../results/curves.png)") == 1
     # Environment steps, not agent steps: skill-space runs evaluate every 1,000 agent steps = 10,000 env steps.

@@ -39,9 +39,8 @@ def write_report(out: str | Path, profile: Profile, specs: list[RunSpec], comman
     """
     out = Path(out)
     store = ResultsStore(out)
-    wanted = {s.run_id for s in specs}
-    results = [r for r in store.results() if RunSpec.from_dict(r["spec"]).run_id in wanted]
-    missing = sorted(wanted - {RunSpec.from_dict(r["spec"]).run_id for r in results})
+    wanted = {s.run_id: s.to_dict() for s in specs}
+    results = [r for r in store.results() if wanted.get(RunSpec.from_dict(r["spec"]).run_id) == r["spec"]]
     write_csv(run_rows(results), out / "results.csv")
     write_csv(aggregate(results), out / "summary.csv")
     write_csv(curve_rows(results), out / "curves.csv")
@@ -51,7 +50,7 @@ def write_report(out: str | Path, profile: Profile, specs: list[RunSpec], comman
     targets = [out / "results.md"] + ([Path(docs)] if docs else [])
     for target in targets:
         relative = Path(_relpath(figure, target.parent))
-        text = results_markdown(results, profile, commands, str(relative), missing)
+        text = results_markdown(results, profile, specs, commands, str(relative))
         atomic_write_bytes(text.encode(), target)
     return targets[0]
 

@@ -40,7 +40,18 @@ class ResultsStore:
         return self.runs_dir / check_run_id(run_id)
 
     def is_finished(self, spec: RunSpec) -> bool:
-        return (self.run_dir(spec.run_id) / RESULT_FILE).is_file()
+        """Whether the run is finished here; a finished run with other settings is an error, not a match."""
+        path = self.run_dir(spec.run_id) / RESULT_FILE
+        if not path.is_file():
+            return False
+        with open(path) as f:
+            stored = json.load(f)["spec"]
+        if stored != spec.to_dict():
+            changed = {k: (stored.get(k), v) for k, v in spec.to_dict().items() if stored.get(k) != v}
+            raise ValueError(f"Run {spec.run_id} in {self.root} was made with other settings "
+                             f"({', '.join(f'{k}: {a} there, {b} now' for k, (a, b) in changed.items())}); "
+                             "use another --out, or the same profile and options.")
+        return True
 
     def start(self, spec: RunSpec) -> Path:
         """A clean folder for a run that is not finished (leftovers of a killed attempt are removed)."""
