@@ -213,7 +213,9 @@ def results_markdown(results: list[dict[str, Any]], profile: Profile, specs: lis
     claims = check_claims(table)
     lines += [f"- **{claim}**: {verdict}." for claim, verdict in claims] or ["- No claim can be checked yet."]
     if missing:
-        lines += ["", f"Runs of the grid not finished yet ({len(missing)}): {', '.join(missing)}."]
+        shown = ", ".join(missing) if len(missing) <= 12 else ", ".join(
+            f"{name} {sum(1 for m in missing if m.startswith(name + '__'))}" for name in grid["methods"])
+        lines += ["", f"Runs of the grid not finished yet ({len(missing)}): {shown}."]
     lines += ["", "## Commands", "", "```bash", *commands, "```", "",
               "Per run (`runs/<method>__<task>__seed<S>/`): `spec.json`, `train.log` (the `sb3-skip train` command",
               "and its output), the zoo's folder (`evaluations.npz`, monitor CSV, config), `result.json`.",
