@@ -3,7 +3,7 @@
 Final numbers are the mean of a run's last three evaluations (deterministic policy, true task
 reward) and then mean +- standard error over seeds. The paper's claims are checked with fixed
 rules, written next to each verdict: "solved" = final task success >= 80% (the issues' target);
-"at the oracle's level" = final subtasks >= 90% of the oracle's (oracle above 0).
+"at the oracle's level" = final subtasks above 0 and >= 90% of the oracle's.
 """
 
 from __future__ import annotations
@@ -143,9 +143,12 @@ def check_claims(table: list[dict[str, Any]]) -> list[tuple[str, str]]:
     pairs = [(t, _final(table, t, "skip"), _final(table, t, "oracle")) for t in TASKS]
     pairs = [(t, s, o) for t, s, o in pairs if s and o]
     if pairs:
-        level = [t for t, s, o in pairs if o["subtasks"] > 0 and s["subtasks"] >= AT_LEVEL * o["subtasks"]]
+        level = [t for t, s, o in pairs if s["subtasks"] > 0 and s["subtasks"] >= AT_LEVEL * o["subtasks"]]
+        neither = [t for t, s, o in pairs if s["subtasks"] == 0 and o["subtasks"] == 0]
         verdict = (f"at the oracle's level on {len(level)} of {len(pairs)} measured tasks ({', '.join(level) or 'none'}; "
-                   f"rule: final subtasks >= {AT_LEVEL:.0%} of the oracle's, oracle above 0)")
+                   f"rule: final subtasks above 0 and >= {AT_LEVEL:.0%} of the oracle's)")
+        if neither:
+            verdict += f"; neither completed a subtask on {', '.join(neither)}"
         if len(pairs) == len(TASKS):
             verdict += "; holds" if len(level) >= 5 else "; does not hold"
         claims.append(("SkiP matches the SPiRL oracle on 5 of 6 tasks", verdict))
