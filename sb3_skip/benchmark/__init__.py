@@ -46,7 +46,7 @@ def write_report(out: str | Path, profile: Profile, specs: list[RunSpec], comman
     write_csv(curve_rows(results), out / "curves.csv")
     figure = out / "curves.png"
     if any(r["eval"]["env_steps"] for r in results):
-        plot_curves(results, figure, title=f"sb3-skip benchmark, profile {profile.name}")
+        plot_curves(results, figure, title=f"sb3-skip benchmark, profile {profile.name}, {specs[0].env_steps:,} env steps per run")
     targets = [out / "results.md"] + ([Path(docs)] if docs else [])
     for target in targets:
         relative = Path(_relpath(figure, target.parent))
