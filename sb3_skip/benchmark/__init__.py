@@ -8,6 +8,7 @@ for the figure, the tables and ``docs/results.md``.
 
 from __future__ import annotations
 
+import os
 import shlex
 from pathlib import Path
 from typing import Callable
@@ -56,8 +57,6 @@ def write_report(out: str | Path, profile: Profile, specs: list[RunSpec], comman
 
 
 def _relpath(path: Path, start: Path) -> str:
-    import os
-
     return os.path.relpath(path.resolve(), start.resolve())
 
 

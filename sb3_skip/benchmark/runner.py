@@ -26,11 +26,13 @@ ZOO_FOLDER = "zoo"
 
 
 def _zoo_run_folder(run_dir: Path, spec: RunSpec) -> Path:
-    method = METHODS[spec.method]
-    found = sorted((run_dir / ZOO_FOLDER / method.algo).glob(f"{spec.env_id}_*"))
-    if not found:
-        raise FileNotFoundError(f"No zoo run folder under {run_dir / ZOO_FOLDER / method.algo}; see {run_dir / 'train.log'}.")
-    return found[-1]
+    from rl_zoo3.utils import get_latest_run_id
+
+    algo_dir = run_dir / ZOO_FOLDER / METHODS[spec.method].algo
+    run = get_latest_run_id(str(algo_dir), spec.env_id)
+    if run == 0:
+        raise FileNotFoundError(f"No zoo run folder under {algo_dir}; see {run_dir / 'train.log'}.")
+    return algo_dir / f"{spec.env_id}_{run}"
 
 
 def _training_curve(monitor_csv: Path) -> dict[str, list[float]]:

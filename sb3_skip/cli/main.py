@@ -380,9 +380,11 @@ def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
 def _run_quickstart(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from rl_zoo3.utils import get_latest_run_id
+
     from sb3_skip.evaluation import evaluate, load_agent, make_eval_env
     from sb3_skip.preferences.store import PreferenceStore
-    from sb3_skip.zoo.train import train
+    from sb3_skip.zoo.train import default_state_dir, train
 
     env_id, n = QUICKSTART["env"], args.agent_steps
     if n < 16:
@@ -392,9 +394,9 @@ def _run_quickstart(args: argparse.Namespace) -> int:
     preferences = {"teacher": args.teacher, "label_budget": args.label_budget, "session_every": n // 8,
                    "query_batch": max(1, args.label_budget // 7)}
     train("sac", env_id, None, zoo_args, reward="preferences", preferences=preferences)
-    runs = sorted(Path(args.log_folder, "sac").glob(f"{env_id}_*"), key=lambda p: int(p.name.rsplit("_", 1)[1]))
-    model_path = runs[-1] / f"{env_id}.zip"
-    store = Path(args.log_folder, "preferences", f"sac_{env_id}_seed{args.seed}", "preferences.db")
+    run = get_latest_run_id(str(Path(args.log_folder, "sac")), env_id)
+    model_path = Path(args.log_folder, "sac", f"{env_id}_{run}", f"{env_id}.zip")
+    store = default_state_dir(args.log_folder, "sac", env_id, args.seed) / "preferences.db"
     labels = PreferenceStore(store).counts()["answered"]
     env, _ = make_eval_env(env_id, True, None)
     result = evaluate(load_agent(model_path), env, args.episodes, seed=args.seed + 1000, deterministic=True)

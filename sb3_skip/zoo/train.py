@@ -278,6 +278,16 @@ def resolve_config(
     return out
 
 
+def default_state_dir(folder: str | os.PathLike, algo: str, env_id: str, seed: int | None,
+                      reward: str = "preferences") -> Path:
+    """Where a learned-reward run keeps its labels, model and state unless told otherwise.
+
+    :return: ``<folder>/<preferences|sparse_reward>/<algo>_<env_id>[_seed<seed>]``
+    """
+    suffix = "" if seed is None else f"_seed{seed}"
+    return Path(folder) / LEARNED_REWARDS[reward].folder / f"{algo}_{env_id}{suffix}"
+
+
 def train(
     algo: str,
     env_id: str,
@@ -321,8 +331,7 @@ def train(
     if reward in LEARNED_REWARDS:
         options = dict(preferences or {})
         if not options.get("state_dir"):
-            suffix = "" if seed is None else f"_seed{seed}"
-            options["state_dir"] = str(Path(folder) / LEARNED_REWARDS[reward].folder / f"{algo}_{env_id}{suffix}")
+            options["state_dir"] = str(default_state_dir(folder, algo, env_id, seed, reward))
         if options.get("seed") is None and seed is not None:
             options["seed"] = seed
     elif preferences:
