@@ -98,7 +98,7 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         "resumes when started again with the same settings.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    from sb3_skip.skills.config import WEIGHTINGS, ExtractionConfig
+    from sb3_skip.skills.config import SAMPLINGS, WEIGHTINGS, ExtractionConfig
 
     defaults = ExtractionConfig(dataset="", out="")
     parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
@@ -106,6 +106,9 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--weighting", choices=WEIGHTINGS, default=defaults.weighting,
                         help="skip: classifier probability; exp: exp(p / T); none: no feedback (ablation)")
     parser.add_argument("--temperature", type=float, default=defaults.temperature, help="T of --weighting exp")
+    parser.add_argument("--sampling", choices=SAMPLINGS, default=defaults.sampling,
+                        help="weighted: draw trajectories in proportion to their weight (same objective, "
+                        "fuller batches); uniform: every trajectory alike")
     parser.add_argument("--label-fraction", type=float, default=defaults.label_fraction,
                         help="share of trajectories the simulated teacher labels")
     parser.add_argument("--teacher", choices=("simulated", "store"), default=defaults.teacher,
@@ -132,6 +135,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         out=args.out,
         weighting=args.weighting,
         temperature=args.temperature,
+        sampling=args.sampling,
         label_fraction=args.label_fraction,
         teacher=args.teacher,
         labels=args.labels,

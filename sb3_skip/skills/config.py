@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 WEIGHTINGS = ("skip", "exp", "none")
+SAMPLINGS = ("weighted", "uniform")
 
 
 @dataclass
@@ -18,6 +19,10 @@ class ExtractionConfig:
     :param out: path of the skill checkpoint to write
     :param weighting: ``skip``, ``exp`` or ``none``
     :param temperature: T of the ``exp`` weighting
+    :param sampling: ``weighted`` draws trajectories in proportion to their classifier weight and
+        divides each window's weight by it (the same weighted objective, but every batch is full of
+        windows that count); ``uniform`` draws trajectories uniformly (about half of each batch is
+        then noise of weight ~0). No effect with ``none`` weighting.
     :param label_fraction: share of trajectories the simulated teacher labels
     :param teacher: ``simulated`` (labels from the recorded source) or ``store`` (only labels already
         in the label store, e.g. given by a person)
@@ -43,6 +48,7 @@ class ExtractionConfig:
     out: str
     weighting: str = "skip"
     temperature: float = 1.0
+    sampling: str = "weighted"
     label_fraction: float = 0.1
     teacher: str = "simulated"
     labels: str | None = None
@@ -65,6 +71,8 @@ class ExtractionConfig:
     def __post_init__(self) -> None:
         if self.weighting not in WEIGHTINGS:
             raise ValueError(f"--weighting must be one of {WEIGHTINGS}, got {self.weighting!r}.")
+        if self.sampling not in SAMPLINGS:
+            raise ValueError(f"--sampling must be one of {SAMPLINGS}, got {self.sampling!r}.")
         if self.teacher not in ("simulated", "store"):
             raise ValueError(f"--teacher must be 'simulated' or 'store', got {self.teacher!r}.")
         if self.temperature <= 0:

@@ -6,6 +6,10 @@ trained with each window's loss multiplied by its weight ``w = P_psi(structured 
 (``skip``), ``exp(w / T)`` (the paper's derivation, ``exp``) or 1 (``none``, the ablation without
 feedback). The oracle's skills use expert trajectories only: a dataset filter, not a weighting.
 
+By default (``sampling="weighted"``) trajectories are drawn in proportion to their classifier
+score and each window's weight is divided by that score: an importance-sampled estimate of the same
+weighted objective, in which a batch is not half made of noise windows that weigh ~0.
+
 The run keeps its state in ``<out>.run/`` (labels, training state, logs); an interrupted run
 started again with the same settings resumes from its last training-state checkpoint.
 """
@@ -72,6 +76,8 @@ class SkillExtractor:
         self.model = build_model(self.model_config)
         self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)
         self.classifier: WindowClassifier | None = None
+        # Per-trajectory sampling weights (None: uniform sampling); set once the classifier has scored.
+        self.trajectory_weights: np.ndarray | None = None
         self.metrics: dict[str, Any] = {}
         self.step = 0
         config.run_dir.mkdir(parents=True, exist_ok=True)
@@ -128,8 +134,26 @@ class SkillExtractor:
         """
         weights = th.exp(th.as_tensor(scores) / self.config.temperature).numpy() if self.config.weighting == "exp" else scores
         self.normalizer = StateNormalizer.fit(self.sampler.observations.numpy(), self.sampler.per_state(weights))
+        if self.config.sampling == "weighted":
+            # The floor keeps every trajectory reachable and bounds the importance ratio w / weight.
+            self.trajectory_weights = np.maximum(np.asarray(weights, dtype=np.float64), self.MIN_TRAJECTORY_WEIGHT)
 
     # ---- phase 2: weighted skill model -----------------------------------------------------------
+    #: Smallest sampling weight of a trajectory (of a largest of 1 for ``skip`` weighting).
+    MIN_TRAJECTORY_WEIGHT = 1e-3
+
+    def sample_batch(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """A training batch and each window's weight (importance-corrected when sampling is weighted)."""
+        if self.trajectory_weights is None:
+            states, actions, _ = self.sampler.sample(self.config.batch_size, self.rng)
+            return states, actions, self.window_weights(states, actions)
+        p = self.trajectory_weights / self.trajectory_weights.sum()
+        states, actions, chosen = self.sampler.sample(self.config.batch_size, self.rng, probabilities=p)
+        # E over trajectories drawn with p of w / p is the uniform draw's w, up to a constant that the
+        # weighted mean below cancels.
+        ratio = th.as_tensor(1.0 / self.trajectory_weights[chosen], dtype=th.float32)
+        return states, actions, self.window_weights(states, actions) * ratio
+
     def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """The weight of each window under the configured weighting."""
         if self.config.weighting == "none":
@@ -140,8 +164,7 @@ class SkillExtractor:
 
     def train_step(self) -> dict[str, float]:
         """One gradient step on a batch of weighted windows."""
-        states, actions, _ = self.sampler.sample(self.config.batch_size, self.rng)
-        weights = self.window_weights(states, actions)
+        states, actions, weights = self.sample_batch()
         self.model.train()
         terms = self.model.losses(self.normalizer(states), actions)
         # A weighted mean: the step size does not shrink with the share of low-weight windows in
@@ -168,6 +191,7 @@ class SkillExtractor:
                 "optimizer": self.optimizer.state_dict(),
                 "classifier": None if self.classifier is None else self.classifier.state_dict(),
                 "normalizer": self.normalizer.state_dict(),
+                "trajectory_weights": self.trajectory_weights,
                 "metrics": self.metrics,
                 "rng": self.rng.bit_generator.state,
                 "torch_rng": th.get_rng_state(),
@@ -194,6 +218,7 @@ class SkillExtractor:
             self.classifier.eval()
         if "normalizer" in state:
             self.normalizer = StateNormalizer.from_state_dict(state["normalizer"])
+        self.trajectory_weights = state.get("trajectory_weights")
         self.metrics = state["metrics"]
         self.rng.bit_generator.state = state["rng"]
         th.set_rng_state(state["torch_rng"])

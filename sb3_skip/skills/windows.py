@@ -99,16 +99,27 @@ class WindowSampler:
         act_index = th.as_tensor(self.act_offsets[episodes] + starts)[:, None] + self._steps[:-1]
         return self.observations[obs_index], self.actions[act_index]
 
-    def sample(self, batch_size: int, rng: np.random.Generator, episodes: np.ndarray | None = None):
+    def sample(
+        self,
+        batch_size: int,
+        rng: np.random.Generator,
+        episodes: np.ndarray | None = None,
+        probabilities: np.ndarray | None = None,
+    ):
         """A batch of random windows.
 
         :param batch_size: number of windows
         :param rng: random generator
         :param episodes: restrict to these episode indices (e.g. the labelled ones)
+        :param probabilities: draw episodes with these probabilities (one per episode of the pool)
+            instead of uniformly
         :return: states, actions and the episode index of each window
         """
         pool = np.arange(len(self)) if episodes is None else np.asarray(episodes)
-        chosen = pool[rng.integers(len(pool), size=batch_size)]
+        if probabilities is None:
+            chosen = pool[rng.integers(len(pool), size=batch_size)]
+        else:
+            chosen = pool[rng.choice(len(pool), size=batch_size, p=probabilities)]
         starts = (rng.random(batch_size) * self.num_windows[chosen]).astype(np.int64)
         states, actions = self.gather(chosen, starts)
         return states, actions, chosen
