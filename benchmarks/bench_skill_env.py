@@ -5,7 +5,8 @@ Usage: python benchmarks/bench_skill_env.py [--skill-steps 300] [--rounds 3] [--
 All measured in this one process (the vec-env workers excepted), interleaved round by round:
 1. env steps/s of the task env with random actions vs the skill env (skill steps/s x H, decoder
    in the loop, embedded default skills);
-2. skill steps/s of 2 skill envs in a SubprocVecEnv vs 1 skill env (DummyVecEnv);
+2. skill steps/s of 2 skill envs in a SubprocVecEnv vs 1 skill env (DummyVecEnv), and the same for
+   the raw task env as a reference (how well two MuJoCo processes scale on this machine at all);
 3. gradient steps/s of prior-regularised SAC vs SB3's SAC with the same networks.
 """
 
@@ -33,6 +34,10 @@ def skill_env():
     return SkillEnv(make_kitchen_task(TASK))
 
 
+def raw_env():
+    return make_kitchen_task(TASK)
+
+
 def rate(env, steps: int, rng: np.random.Generator) -> float:
     """Steps/s of an env under random actions (resets included)."""
     env.reset(seed=int(rng.integers(1 << 30)))
@@ -55,8 +60,7 @@ def vec_rate(vec, steps: int) -> float:
 
 
 def gradient_rate(model, steps: int) -> float:
-    """Gradient steps/s of an off-policy model on a buffer of random transitions."""
-    model.learn(total_timesteps=model.learning_starts + 1)  # fills the buffer, sets up the logger
+    """Gradient steps/s of an off-policy model (its buffer already filled)."""
     start = time.perf_counter()
     model.train(gradient_steps=steps, batch_size=256)
     return steps / (time.perf_counter() - start)
@@ -80,15 +84,18 @@ def main() -> None:
     print(f"1. env steps/s, median of {args.rounds} rounds: raw task env {raw_rate:.0f}, "
           f"skill env x H {skill_rate:.0f}, ratio {skill_rate / raw_rate:.3f}")
 
-    single = DummyVecEnv([skill_env])
-    double = SubprocVecEnv([skill_env, skill_env], start_method="fork")
-    one, two = [], []
-    for _ in range(args.rounds):
-        one.append(vec_rate(single, args.skill_steps))
-        two.append(vec_rate(double, 2 * args.skill_steps))
-    double.close()
-    print(f"2. skill steps/s: 1 env {np.median(one):.1f}, 2-env SubprocVecEnv {np.median(two):.1f}, "
-          f"speed-up {np.median(two) / np.median(one):.2f}x")
+    for name, make, steps in (("skill", skill_env, args.skill_steps), ("raw", raw_env, args.skill_steps * horizon)):
+        # The raw env's scaling is the machine's ceiling for the skill env's (both cores run MuJoCo).
+        single = DummyVecEnv([make])
+        double = SubprocVecEnv([make, make], start_method="fork")
+        one, two = [], []
+        for _ in range(args.rounds):
+            one.append(vec_rate(single, steps))
+            two.append(vec_rate(double, 2 * steps))
+        double.close()
+        label = "skill steps/s" if name == "skill" else "   raw env steps/s (reference)"
+        print(f"2. {label}: 1 env {np.median(one):.1f}, 2-env SubprocVecEnv {np.median(two):.1f}, "
+              f"speed-up {np.median(two) / np.median(one):.2f}x")
 
     env = skill_env()
     prior_sac = PriorSAC("PriorSACPolicy", env, learning_starts=300, buffer_size=2000, seed=0, verbose=0,
@@ -96,9 +103,15 @@ def main() -> None:
     # SB3's SAC with the same critics and an actor of the prior's size (7 hidden layers of 128).
     sac = SAC("MlpPolicy", env, learning_starts=300, buffer_size=2000, seed=0, verbose=0,
               policy_kwargs=dict(net_arch=dict(pi=[128] * 7, qf=[256] * 6), activation_fn=th.nn.LeakyReLU))
-    prior_rate, sac_rate = gradient_rate(prior_sac, args.gradient_steps), gradient_rate(sac, args.gradient_steps)
-    print(f"3. gradient steps/s (batch 256, 1 thread): PriorSAC {prior_rate:.1f}, SAC {sac_rate:.1f}, "
-          f"ratio {prior_rate / sac_rate:.3f}")
+    for model in (prior_sac, sac):
+        model.learn(total_timesteps=model.learning_starts + 1)  # fills the buffer, sets up the logger
+    prior_rates, sac_rates = [], []
+    for _ in range(args.rounds):  # interleaved, so a slow patch of the machine hits both
+        prior_rates.append(gradient_rate(prior_sac, args.gradient_steps // args.rounds))
+        sac_rates.append(gradient_rate(sac, args.gradient_steps // args.rounds))
+    prior_rate, sac_rate = float(np.median(prior_rates)), float(np.median(sac_rates))
+    print(f"3. gradient steps/s (batch 256, 1 thread), median of {args.rounds} rounds: PriorSAC {prior_rate:.1f}, "
+          f"SAC {sac_rate:.1f}, ratio {prior_rate / sac_rate:.3f}")
 
 
 if __name__ == "__main__":

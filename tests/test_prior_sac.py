@@ -43,6 +43,22 @@ def test_the_divergence_is_the_analytic_kl_of_two_gaussians(skills):
     assert capped.max() <= 0.01
 
 
+def test_the_update_s_batched_prior_pass_gives_the_same_divergence(skills):
+    # train() runs the prior once on cat(s, s') and hands each half to act_and_diverge.
+    model = _model(skills)
+    obs = th.randn(32, 59)
+    with th.no_grad():
+        for p in model.policy.actor.body.parameters():
+            p.add_(0.05 * th.randn_like(p))
+        both = model.policy.prior(th.cat([obs, -obs]))
+        th.manual_seed(1)
+        _, alone = model.act_and_diverge(-obs)
+        th.manual_seed(1)
+        _, batched = model.act_and_diverge(-obs, (both[0][32:], both[1][32:]))
+    assert alone.abs().max() > 0.01  # the actor really differs from the prior
+    th.testing.assert_close(batched, alone)
+
+
 def test_the_actor_starts_as_the_prior(skills):
     model = _model(skills)
     obs = th.randn(16, 59)

@@ -158,6 +158,18 @@ class PriorSACPolicy(SACPolicy):
     ) -> th.Tensor:
         """:meth:`divergence` for actor parameters already computed on ``obs``."""
         mean_p, log_std_p = self.prior(obs)
+        return self.divergence_between(mean_pi, log_std_pi, mean_p, log_std_p, kl_cap, prior_std_floor)
+
+    def divergence_between(
+        self,
+        mean_pi: th.Tensor,
+        log_std_pi: th.Tensor,
+        mean_p: th.Tensor,
+        log_std_p: th.Tensor,
+        kl_cap: float,
+        prior_std_floor: float,
+    ) -> th.Tensor:
+        """:meth:`divergence` from both Gaussians' parameters (the prior's as :class:`PriorNetwork` gives them)."""
         floor = math.log(prior_std_floor) - self.prior.log_scale
         log_std_p = th.maximum(log_std_p, floor)
         var_pi, var_p = (2 * log_std_pi).exp(), (2 * log_std_p).exp()

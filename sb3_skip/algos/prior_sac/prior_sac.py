@@ -106,11 +106,20 @@ class PriorSAC(SAC):
             return self.policy.unscale_action(scaled), scaled
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
-    def act_and_diverge(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Reparameterised actions a~pi(.|s) and D(s) (shape (B, 1)) from one actor pass."""
+    def act_and_diverge(
+        self, obs: th.Tensor, prior: tuple[th.Tensor, th.Tensor] | None = None
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Reparameterised actions a~pi(.|s) and D(s) (shape (B, 1)) from one actor pass.
+
+        :param obs: the states
+        :param prior: the prior's mean and log-std on ``obs`` when already computed
+        """
         mean, log_std, _ = self.actor.get_action_dist_params(obs)
-        actions, _ = self.actor.action_dist.log_prob_from_params(mean, log_std)
-        divergence = self.policy.divergence_from_params(obs, mean, log_std, self.kl_cap, self.prior_std_floor)
+        actions = self.actor.action_dist.actions_from_params(mean, log_std)  # the log-prob is not needed
+        if prior is None:
+            divergence = self.policy.divergence_from_params(obs, mean, log_std, self.kl_cap, self.prior_std_floor)
+        else:
+            divergence = self.policy.divergence_between(mean, log_std, *prior, self.kl_cap, self.prior_std_floor)
         return actions, divergence.reshape(-1, 1)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -123,7 +132,12 @@ class PriorSAC(SAC):
         for gradient_step in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             discounts = data.discounts if data.discounts is not None else self.gamma
-            actions_pi, divergence = self.act_and_diverge(data.observations)
+            # The frozen prior on s and s' in one pass: the update's only extra cost over SAC's.
+            with th.no_grad():
+                prior_mean, prior_log_std = self.policy.prior(th.cat([data.observations, data.next_observations]))
+            n = data.observations.shape[0]
+            prior_now, prior_next = (prior_mean[:n], prior_log_std[:n]), (prior_mean[n:], prior_log_std[n:])
+            actions_pi, divergence = self.act_and_diverge(data.observations, prior_now)
             alpha = th.exp(self.log_alpha.detach())
             alphas.append(alpha.item())
             divergences.append(divergence.mean().item())
@@ -136,7 +150,7 @@ class PriorSAC(SAC):
                 alpha_losses.append(alpha_loss.item())
 
             with th.no_grad():
-                next_actions, next_divergence = self.act_and_diverge(data.next_observations)
+                next_actions, next_divergence = self.act_and_diverge(data.next_observations, prior_next)
                 next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
                 next_q = th.min(next_q, dim=1, keepdim=True)[0] - alpha * next_divergence
                 target_q = data.rewards + (1 - data.dones) * discounts * next_q
