@@ -4,7 +4,8 @@ Usage: python benchmarks/bench_experts.py [--seeds 50] [--noise 0.1] [--workers 
 
 Every run starts from the kitchen's reset state with a random style (waypoint offsets, speeds,
 pauses, staging points) and Gaussian action noise of the given sigma; a run succeeds when all of
-its subtasks are completed.
+its subtasks are completed. "median steps" is the demonstration's length (the recipe runs to its
+end: let go, back off), "steps to complete" the step at which its last subtask became done.
 """
 
 from __future__ import annotations
@@ -36,12 +37,15 @@ def run(job: tuple[str, int, float]) -> dict:
     else:
         subtasks = [kind]
     record = rollout_expert(_ENV, subtasks, seed, action_noise=noise, max_steps=DEMO_STEPS_PER_SUBTASK * len(subtasks))
+    # The step at which the last subtask became done (the demonstration goes on to let go and back off).
+    done = np.cumsum(record.rewards) >= len(subtasks)
     return {
         "kind": kind,
         "seed": seed,
         "subtasks": subtasks,
         "success": all(name in record.subtasks_completed for name in subtasks),
         "steps": len(record),
+        "steps_to_complete": int(np.argmax(done)) + 1 if done.any() else None,
     }
 
 
@@ -58,14 +62,21 @@ def main() -> None:
         results = pool.map(run, jobs, chunksize=1)
     elapsed = time.perf_counter() - start
     print(f"scripted experts, {args.seeds} seeds each, action noise sigma {args.noise}, {elapsed:.0f} s")
-    print(f"{'demonstration':<30} {'success':>9} {'rate':>6} {'median steps':>13}")
+    print(f"{'demonstration':<30} {'success':>9} {'rate':>6} {'median steps':>13} {'median steps to complete':>25}")
     summary = {}
     for kind in (*SUBTASKS, "chain4"):
         rows = [r for r in results if r["kind"] == kind]
         wins = sum(r["success"] for r in rows)
         label = "random 4-subtask sequence" if kind == "chain4" else kind
-        summary[kind] = {"success": wins, "runs": len(rows), "median_steps": float(np.median([r["steps"] for r in rows]))}
-        print(f"{label:<30} {wins:>4}/{len(rows):<4} {wins / len(rows):>6.0%} {summary[kind]['median_steps']:>13.0f}")
+        to_complete = [r["steps_to_complete"] for r in rows if r["steps_to_complete"] is not None]
+        summary[kind] = {
+            "success": wins,
+            "runs": len(rows),
+            "median_steps": float(np.median([r["steps"] for r in rows])),
+            "median_steps_to_complete": float(np.median(to_complete)) if to_complete else None,
+        }
+        median_done = f"{summary[kind]['median_steps_to_complete']:.0f}" if to_complete else "-"
+        print(f"{label:<30} {wins:>4}/{len(rows):<4} {wins / len(rows):>6.0%} {summary[kind]['median_steps']:>13.0f} {median_done:>25}")
     failed = [(r["kind"], r["seed"], r["subtasks"]) for r in results if not r["success"]]
     if failed:
         print("failed runs:", failed)

@@ -96,15 +96,17 @@ def main() -> None:
             "expert_only": checkpoint.info.get("extraction", {}).get("expert_only"),
             "heldout_reconstruction_mse": reconstruction_error(checkpoint, sampler),
             "subtasks_per_episode": float(counts.mean()),
+            "subtasks_per_episode_se": float(counts.std(ddof=1) / np.sqrt(len(counts))) if len(counts) > 1 else float("nan"),
             "episodes_with_a_subtask": float((counts > 0).mean()),
             "object_displacement": float(np.mean([r["displacement"] for r in rows])),
             "episodes_completing_each_subtask": per_subtask,
         }
     print(f"{len(heldout)} held-out demonstrations ({sampler.num_windows.sum()} windows), "
           f"{args.episodes} prior-skill episodes per model, {time.perf_counter() - start:.0f} s")
-    print(f"{'skills':<10} {'held-out recon MSE':>19} {'subtasks/episode':>17} {'episodes >=1':>13} {'object displacement':>20}")
+    print(f"{'skills':<10} {'held-out recon MSE':>19} {'subtasks/episode (s.e.)':>24} {'episodes >=1':>13} {'object displacement':>20}")
     for name, row in summary.items():
-        print(f"{name:<10} {row['heldout_reconstruction_mse']:>19.4f} {row['subtasks_per_episode']:>17.2f} "
+        per_episode = f"{row['subtasks_per_episode']:.2f} ({row['subtasks_per_episode_se']:.2f})"
+        print(f"{name:<10} {row['heldout_reconstruction_mse']:>19.4f} {per_episode:>24} "
               f"{row['episodes_with_a_subtask']:>13.0%} {row['object_displacement']:>20.3f}")
     for name, row in summary.items():
         print(f"{name}: episodes completing each subtask: {row['episodes_completing_each_subtask']}")
