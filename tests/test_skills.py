@@ -68,6 +68,25 @@ def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset):
     assert weights[expert].mean() > 0.8 and weights[~expert].mean() < 0.2
 
 
+def test_weighted_sampling_fills_batches_with_structured_windows_and_corrects_their_weight(tmp_path, tiny_dataset):
+    uniform = SkillExtractor(_config(tmp_path / "u", tiny_dataset))
+    weighted = SkillExtractor(_config(tmp_path / "w", tiny_dataset, sampling="weighted", batch_size=256))
+    for extractor in (uniform, weighted):
+        extractor.train_classifier()
+    assert uniform.trajectory_weights is None
+    expert = np.array([source == "expert" for source in weighted.sampler.sources])
+    assert weighted.trajectory_weights[expert].min() > 0.5 and weighted.trajectory_weights[~expert].max() < 0.5
+
+    _, _, _, chosen = uniform.sample_batch()
+    assert expert[chosen].mean() < 0.8
+    states, actions, weights, chosen = weighted.sample_batch()
+    assert expert[chosen].mean() > 0.9
+    # Importance correction: the window's classifier weight over its trajectory's sampling weight.
+    expected = weighted.window_weights(states, actions) / th.as_tensor(weighted.trajectory_weights[chosen], dtype=th.float32)
+    th.testing.assert_close(weights, expected)
+    assert np.isfinite(weighted.train_step()["loss"])
+
+
 def _grads(model, loss):
     model.zero_grad()
     loss.backward()

@@ -107,8 +107,8 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
                         help="skip: classifier probability; exp: exp(p / T); none: no feedback (ablation)")
     parser.add_argument("--temperature", type=float, default=defaults.temperature, help="T of --weighting exp")
     parser.add_argument("--sampling", choices=SAMPLINGS, default=defaults.sampling,
-                        help="weighted: draw trajectories in proportion to their weight (same objective, "
-                        "fuller batches); uniform: every trajectory alike")
+                        help="uniform: every trajectory alike; weighted: draw trajectories in proportion to "
+                        "their weight, importance-corrected (same objective, fuller batches)")
     parser.add_argument("--label-fraction", type=float, default=defaults.label_fraction,
                         help="share of trajectories the simulated teacher labels")
     parser.add_argument("--teacher", choices=("simulated", "store"), default=defaults.teacher,

@@ -6,9 +6,9 @@ trained with each window's loss multiplied by its weight ``w = P_psi(structured 
 (``skip``), ``exp(w / T)`` (the paper's derivation, ``exp``) or 1 (``none``, the ablation without
 feedback). The oracle's skills use expert trajectories only: a dataset filter, not a weighting.
 
-By default (``sampling="weighted"``) trajectories are drawn in proportion to their classifier
-score and each window's weight is divided by that score: an importance-sampled estimate of the same
-weighted objective, in which a batch is not half made of noise windows that weigh ~0.
+With ``sampling="weighted"`` trajectories are drawn in proportion to their classifier score and
+each window's weight is divided by that score: an importance-sampled estimate of the same weighted
+objective, in which a batch is not half made of noise windows that weigh ~0.
 
 The run keeps its state in ``<out>.run/`` (labels, training state, logs); an interrupted run
 started again with the same settings resumes from its last training-state checkpoint.
@@ -142,17 +142,18 @@ class SkillExtractor:
     #: Smallest sampling weight of a trajectory (of a largest of 1 for ``skip`` weighting).
     MIN_TRAJECTORY_WEIGHT = 1e-3
 
-    def sample_batch(self) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """A training batch and each window's weight (importance-corrected when sampling is weighted)."""
+    def sample_batch(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, np.ndarray]:
+        """A training batch: states, actions, each window's weight (importance-corrected when sampling
+        is weighted) and each window's trajectory index."""
         if self.trajectory_weights is None:
-            states, actions, _ = self.sampler.sample(self.config.batch_size, self.rng)
-            return states, actions, self.window_weights(states, actions)
+            states, actions, chosen = self.sampler.sample(self.config.batch_size, self.rng)
+            return states, actions, self.window_weights(states, actions), chosen
         p = self.trajectory_weights / self.trajectory_weights.sum()
         states, actions, chosen = self.sampler.sample(self.config.batch_size, self.rng, probabilities=p)
         # E over trajectories drawn with p of w / p is the uniform draw's w, up to a constant that the
         # weighted mean below cancels.
         ratio = th.as_tensor(1.0 / self.trajectory_weights[chosen], dtype=th.float32)
-        return states, actions, self.window_weights(states, actions) * ratio
+        return states, actions, self.window_weights(states, actions) * ratio, chosen
 
     def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """The weight of each window under the configured weighting."""
@@ -164,7 +165,7 @@ class SkillExtractor:
 
     def train_step(self) -> dict[str, float]:
         """One gradient step on a batch of weighted windows."""
-        states, actions, weights = self.sample_batch()
+        states, actions, weights, _ = self.sample_batch()
         self.model.train()
         terms = self.model.losses(self.normalizer(states), actions)
         # A weighted mean: the step size does not shrink with the share of low-weight windows in
