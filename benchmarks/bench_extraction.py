@@ -4,6 +4,9 @@ Usage:
   python benchmarks/bench_extraction.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
       [--episodes 50] [--heldout 30] [--workers 2] [--out benchmarks/results/extraction.json]
 
+Names of the form GROUP:RUN (e.g. ``skip:s1 skip:s2``, extractions with other seeds) are also
+summarised per group: the mean over its runs and the standard error across runs.
+
 (a) Held-out reconstruction: fresh scripted demonstrations (seeds the dataset never used) are cut
     into H-step windows; each window is encoded (posterior mean) and decoded with the true states;
     the table gives the mean squared error of the executed actions tanh(decoder) against the demo's.
@@ -110,9 +113,35 @@ def main() -> None:
               f"{row['episodes_with_a_subtask']:>13.0%} {row['object_displacement']:>20.3f}")
     for name, row in summary.items():
         print(f"{name}: episodes completing each subtask: {row['episodes_completing_each_subtask']}")
+    groups = summarise_groups(summary)
+    if groups:
+        print("\nper group (mean over runs, standard error across runs in brackets)")
+        print(f"{'group':<10} {'runs':>5} {'held-out recon MSE':>22} {'subtasks/episode':>18} {'episodes >=1':>18}")
+        for group, row in groups.items():
+            cells = [f"{row[k]:.{d}f} ({row[k + '_se']:.{d}f})" for k, d in
+                     (("heldout_reconstruction_mse", 4), ("subtasks_per_episode", 2), ("episodes_with_a_subtask", 2))]
+            print(f"{group:<10} {row['runs']:>5} {cells[0]:>22} {cells[1]:>18} {cells[2]:>18}")
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"args": vars(args), "summary": summary, "rollouts": rollouts}, f, indent=1)
+            json.dump({"args": vars(args), "summary": summary, "groups": groups, "rollouts": rollouts}, f, indent=1)
+
+
+def summarise_groups(summary: dict) -> dict:
+    """Mean and standard error across the runs of each ``GROUP:RUN`` name (groups of >= 2 runs)."""
+    members: dict[str, list[dict]] = {}
+    for name, row in summary.items():
+        if ":" in name:
+            members.setdefault(name.split(":", 1)[0], []).append(row)
+    groups = {}
+    for group, rows in members.items():
+        if len(rows) < 2:
+            continue
+        out = {"runs": len(rows)}
+        for key in ("heldout_reconstruction_mse", "subtasks_per_episode", "episodes_with_a_subtask", "object_displacement"):
+            values = np.array([r[key] for r in rows])
+            out[key], out[key + "_se"] = float(values.mean()), float(values.std(ddof=1) / np.sqrt(len(values)))
+        groups[group] = out
+    return groups
 
 
 if __name__ == "__main__":
