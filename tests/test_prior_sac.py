@@ -26,12 +26,18 @@ def _model(skills, **kwargs):
     return PriorSAC("PriorSACPolicy", env, skills=skills, **defaults)
 
 
-def test_the_divergence_is_the_analytic_kl_of_two_gaussians(skills):
-    model = _model(skills)
-    obs = th.randn(64, 59)
+def _moved_away_from_the_prior(model):
+    """The actor starts as a copy of the prior; perturb it so the divergence is not 0."""
     with th.no_grad():
         for p in model.policy.actor.body.parameters():
             p.add_(0.05 * th.randn_like(p))
+    return model
+
+
+def test_the_divergence_is_the_analytic_kl_of_two_gaussians(skills):
+    model = _moved_away_from_the_prior(_model(skills))
+    obs = th.randn(64, 59)
+    with th.no_grad():
         mean_pi, log_std_pi, _ = model.policy.actor.get_action_dist_params(obs)
         mean_p, log_std_p = model.policy.prior(obs)
         expected = th.distributions.kl_divergence(
@@ -45,11 +51,9 @@ def test_the_divergence_is_the_analytic_kl_of_two_gaussians(skills):
 
 def test_the_update_s_batched_prior_pass_gives_the_same_divergence(skills):
     # train() runs the prior once on cat(s, s') and hands each half to act_and_diverge.
-    model = _model(skills)
+    model = _moved_away_from_the_prior(_model(skills))
     obs = th.randn(32, 59)
     with th.no_grad():
-        for p in model.policy.actor.body.parameters():
-            p.add_(0.05 * th.randn_like(p))
         both = model.policy.prior(th.cat([obs, -obs]))
         th.manual_seed(1)
         _, alone = model.act_and_diverge(-obs)
