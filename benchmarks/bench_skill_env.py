@@ -6,8 +6,7 @@ All measured in this one process (the vec-env workers excepted), interleaved rou
 1. env steps/s of the task env with random actions vs the skill env (skill steps/s x H, decoder
    in the loop, embedded default skills);
 2. skill steps/s of 2 skill envs in a SubprocVecEnv vs 1 skill env (DummyVecEnv), and the same for
-   the raw task env as a reference (its 4 ms steps each pay a pipe round trip, which one skill step
-   pays once for H env steps);
+   the raw task env as a reference (every 4 ms env step is one pipe round trip);
 3. gradient steps/s of prior-regularised SAC vs SB3's SAC with the same networks.
 """
 
@@ -86,7 +85,6 @@ def main() -> None:
           f"skill env x H {skill_rate:.0f}, ratio {skill_rate / raw_rate:.3f}")
 
     for name, make, steps in (("skill", skill_env, args.skill_steps), ("raw", raw_env, args.skill_steps * horizon)):
-        # The raw env pays one pipe round trip per env step, the skill env one per H env steps.
         single = DummyVecEnv([make])
         double = SubprocVecEnv([make, make], start_method="fork")
         one, two = [], []
@@ -94,7 +92,7 @@ def main() -> None:
             one.append(vec_rate(single, steps))
             two.append(vec_rate(double, 2 * steps))
         double.close()
-        label = "skill steps/s" if name == "skill" else "   raw env steps/s (reference: one round trip per env step)"
+        label = "skill steps/s" if name == "skill" else "   raw env steps/s (reference)"
         print(f"2. {label}: 1 env {np.median(one):.1f}, 2-env SubprocVecEnv {np.median(two):.1f}, "
               f"speed-up {np.median(two) / np.median(one):.2f}x")
 
