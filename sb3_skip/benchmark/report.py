@@ -114,17 +114,21 @@ def plot_curves(results: list[dict[str, Any]], path: str | Path, title: str = ""
     if not tasks:
         raise ValueError("No finished run with evaluations to plot.")
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+    # One colour per method in every panel, so a line means the same method across tasks.
+    methods = sorted({m for task in tasks for m in by_task[task]}, key=_method_order)
+    colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
     for ax, task in zip(axes[0], tasks):
         for method in sorted(by_task[task], key=_method_order):
             steps, mean, se = _mean_curve(by_task[task][method])
             label = METHODS[method].label if method in METHODS else method
-            line, = ax.plot(steps, mean, label=f"{label} (n={len(by_task[task][method])})")
-            ax.fill_between(steps, mean - se, mean + se, color=line.get_color(), alpha=0.2)
+            ax.plot(steps, mean, color=colours[method], label=f"{label} (n={len(by_task[task][method])})")
+            ax.fill_between(steps, mean - se, mean + se, color=colours[method], alpha=0.2)
         n = len(TASKS[task].subtasks)
         ax.set(title=f"{task}: {', '.join(TASKS[task].subtasks)}", xlabel="env steps",
                ylabel="subtasks completed (eval)", ylim=(-0.05, n + 0.05))
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper left")
+    for ax in axes[0]:  # each panel lists its own methods (a task may have fewer runs)
+        ax.legend(fontsize=7, loc="upper left")
     if title:
         fig.suptitle(title)
     fig.tight_layout()
