@@ -77,7 +77,7 @@ class SkillExtractor:
         self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)
         self.classifier: WindowClassifier | None = None
         # Per-trajectory sampling weights (None: uniform sampling); set once the classifier has scored.
-        self.trajectory_weights: np.ndarray | None = None
+        self._set_trajectory_weights(None)
         self.metrics: dict[str, Any] = {}
         self.step = 0
         config.run_dir.mkdir(parents=True, exist_ok=True)
@@ -136,7 +136,11 @@ class SkillExtractor:
         self.normalizer = StateNormalizer.fit(self.sampler.observations.numpy(), self.sampler.per_state(weights))
         if self.config.sampling == "weighted":
             # The floor keeps every trajectory reachable and bounds the importance ratio w / weight.
-            self.trajectory_weights = np.maximum(np.asarray(weights, dtype=np.float64), self.MIN_TRAJECTORY_WEIGHT)
+            self._set_trajectory_weights(np.maximum(np.asarray(weights, dtype=np.float64), self.MIN_TRAJECTORY_WEIGHT))
+
+    def _set_trajectory_weights(self, weights: np.ndarray | None) -> None:
+        self.trajectory_weights = weights
+        self._trajectory_p = None if weights is None else weights / weights.sum()  # drawn from at every step
 
     # ---- phase 2: weighted skill model -----------------------------------------------------------
     #: Smallest sampling weight of a trajectory (of a largest of 1 for ``skip`` weighting).
@@ -148,8 +152,7 @@ class SkillExtractor:
         if self.trajectory_weights is None:
             states, actions, chosen = self.sampler.sample(self.config.batch_size, self.rng)
             return states, actions, self.window_weights(states, actions), chosen
-        p = self.trajectory_weights / self.trajectory_weights.sum()
-        states, actions, chosen = self.sampler.sample(self.config.batch_size, self.rng, probabilities=p)
+        states, actions, chosen = self.sampler.sample(self.config.batch_size, self.rng, probabilities=self._trajectory_p)
         # E over trajectories drawn with p of w / p is the uniform draw's w, up to a constant that the
         # weighted mean below cancels.
         ratio = th.as_tensor(1.0 / self.trajectory_weights[chosen], dtype=th.float32)
@@ -219,7 +222,7 @@ class SkillExtractor:
             self.classifier.eval()
         if "normalizer" in state:
             self.normalizer = StateNormalizer.from_state_dict(state["normalizer"])
-        self.trajectory_weights = state.get("trajectory_weights")
+        self._set_trajectory_weights(state.get("trajectory_weights"))
         self.metrics = state["metrics"]
         self.rng.bit_generator.state = state["rng"]
         th.set_rng_state(state["torch_rng"])
