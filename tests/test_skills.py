@@ -57,8 +57,9 @@ def _config(tmp_path, dataset, **kwargs) -> ExtractionConfig:
     return ExtractionConfig(**defaults)
 
 
-def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset):
-    extractor = SkillExtractor(_config(tmp_path, tiny_dataset))
+@pytest.mark.parametrize("inputs", ["actions", "window"])
+def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset, inputs):
+    extractor = SkillExtractor(_config(tmp_path, tiny_dataset, classifier_input=inputs))
     extractor.train_classifier()
     assert extractor.metrics["labels"]["structured"] > 0 and extractor.metrics["labels"]["noisy"] > 0
     assert extractor.metrics["classifier_accuracy_unlabelled"] >= 0.95
@@ -130,6 +131,18 @@ def test_the_prior_term_is_weighted_per_window():
     assert any(not th.allclose(a, b) for a, b in zip(weighted, slip))
 
 
+def test_the_actions_classifier_does_not_look_at_states(tmp_path, tiny_dataset):
+    scores = {}
+    for inputs in ("actions", "window"):
+        extractor = SkillExtractor(_config(tmp_path, tiny_dataset, classifier_input=inputs, out=str(tmp_path / f"{inputs}.pt")))
+        extractor.train_classifier()
+        states, actions, _ = extractor.sampler.sample(64, np.random.default_rng(2))
+        scrambled = states + th.randn(states.shape, generator=th.Generator().manual_seed(0))
+        scores[inputs] = (extractor.window_weights(states, actions), extractor.window_weights(scrambled, actions))
+    th.testing.assert_close(*scores["actions"])
+    assert (scores["window"][0] - scores["window"][1]).abs().max() > 1e-3
+
+
 def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
     checkpoint = extract_skills(_config(tmp_path, tiny_dataset))
     loaded = SkillCheckpoint.load(tmp_path / "skills.pt")
@@ -143,6 +156,7 @@ def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
         th.testing.assert_close(loaded.model.prior(state)[0], checkpoint.model.prior(state)[0])
         window = th.randn(2, 11, 59), th.rand(2, 10, 9)
         th.testing.assert_close(loaded.classifier(*window), checkpoint.classifier(*window))
+    assert loaded.classifier.inputs == checkpoint.classifier.inputs == "actions"
     assert (tmp_path / "skills.pt.run" / "logs" / "progress.csv").is_file()
     assert loaded.latent_scale is not None and loaded.latent_scale.shape == (10,)
 

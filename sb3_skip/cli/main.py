@@ -121,6 +121,8 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--decoder", choices=("closed_loop", "open_loop"), default=defaults.decoder)
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
+    parser.add_argument("--classifier-input", choices=("actions", "window"), default=defaults.classifier_input,
+                        help="what the classifier sees of a window: its actions, or states and actions (the paper's)")
     parser.add_argument("--batch-size", type=_positive_int, default=defaults.batch_size)
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.set_defaults(func=_run_extract)
@@ -145,6 +147,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         decoder=args.decoder,
         steps=args.steps,
         classifier_steps=args.classifier_steps,
+        classifier_input=args.classifier_input,
         batch_size=args.batch_size,
         seed=args.seed,
     )

@@ -74,6 +74,7 @@ class SkillCheckpoint:
             "model": self.model.state_dict(),
             "normalizer": self.normalizer.state_dict(),
             "classifier": None if self.classifier is None else self.classifier.state_dict(),
+            "classifier_inputs": None if self.classifier is None else self.classifier.inputs,
             "latent_scale": None if self.latent_scale is None else np.asarray(self.latent_scale),
             "classifier_normalizer": None if self.classifier_normalizer is None else self.classifier_normalizer.state_dict(),
             "info": {**self.info, "versions": library_versions()},
@@ -100,7 +101,9 @@ class SkillCheckpoint:
         model.eval()
         classifier = None
         if payload["classifier"] is not None:
-            classifier = WindowClassifier(config.obs_dim, config.action_dim, config.horizon)
+            # Checkpoints from before the choice of inputs existed hold whole-window classifiers.
+            inputs = payload.get("classifier_inputs") or "window"
+            classifier = WindowClassifier(config.obs_dim, config.action_dim, config.horizon, inputs=inputs)
             classifier.load_state_dict(payload["classifier"])
             classifier.eval()
         scale = payload.get("latent_scale")

@@ -3,6 +3,13 @@
 Wang et al., "Skill Preferences", CoRL 2021, section 4: the classifier's probability weights each
 window's likelihood during skill extraction. An ensemble of MLPs over one flattened H-step window
 (H + 1 states, H actions); prediction = sigmoid of the ensemble's mean logit.
+
+The input can be the whole window (the paper's) or its actions alone. From 120 labelled trajectories
+the whole-window classifier also learns which *states* the labelled random trajectories visited;
+on the unlabelled ones it then scores 1-2% of random windows above 0.5 (mostly early ones, still near
+the expert state they started from). Such a window costs about 60 times an expert window's
+reconstruction error, so that 1% carries about 40% of the weighted reconstruction loss. The actions
+alone (random uniform against smooth) separate the classes without that shortcut.
 """
 
 from __future__ import annotations
@@ -13,6 +20,9 @@ from torch import nn
 
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 
+#: What the classifier sees of a window: ``actions`` (its H actions) or ``window`` (states too).
+CLASSIFIER_INPUTS = ("actions", "window")
+
 
 class WindowClassifier(nn.Module):
     """Ensemble of MLPs that score a window as structured (1) or noisy (0).
@@ -22,11 +32,17 @@ class WindowClassifier(nn.Module):
     :param horizon: H
     :param hidden: width of the two hidden layers
     :param ensemble_size: number of members (they differ by initialisation)
+    :param inputs: ``actions`` (the window's H actions) or ``window`` (its H + 1 states and H actions)
     """
 
-    def __init__(self, obs_dim: int, action_dim: int, horizon: int, hidden: int = 200, ensemble_size: int = 3):
+    def __init__(
+        self, obs_dim: int, action_dim: int, horizon: int, hidden: int = 200, ensemble_size: int = 3, inputs: str = "actions"
+    ):
         super().__init__()
-        self.input_dim = (horizon + 1) * obs_dim + horizon * action_dim
+        if inputs not in CLASSIFIER_INPUTS:
+            raise ValueError(f"The classifier's inputs must be one of {CLASSIFIER_INPUTS}, got {inputs!r}.")
+        self.inputs = inputs
+        self.input_dim = horizon * action_dim + ((horizon + 1) * obs_dim if inputs == "window" else 0)
         self.members = nn.ModuleList(
             nn.Sequential(
                 nn.Linear(self.input_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1)
@@ -36,7 +52,7 @@ class WindowClassifier(nn.Module):
 
     def logits(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """Each member's logit, shape (ensemble, B), from normalised states and actions."""
-        x = th.cat([states.flatten(1), actions.flatten(1)], dim=1)
+        x = actions.flatten(1) if self.inputs == "actions" else th.cat([states.flatten(1), actions.flatten(1)], dim=1)
         return th.stack([member(x).squeeze(-1) for member in self.members])
 
     def forward(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:

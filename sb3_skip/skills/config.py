@@ -9,6 +9,8 @@ from typing import Any
 
 WEIGHTINGS = ("skip", "exp", "none")
 SAMPLINGS = ("weighted", "uniform")
+#: Same as :data:`sb3_skip.skills.classifier.CLASSIFIER_INPUTS` (not imported: keeps torch out of --help).
+CLASSIFIER_INPUTS = ("actions", "window")
 
 
 @dataclass
@@ -34,6 +36,8 @@ class ExtractionConfig:
     :param decoder: ``closed_loop`` or ``open_loop``
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
+    :param classifier_input: what the classifier sees of a window: ``actions`` or ``window`` (states
+        and actions, the paper's; see :mod:`sb3_skip.skills.classifier` for why not the default)
     :param batch_size: windows per skill-model step
     :param lr: skill-model learning rate (RAdam)
     :param beta: KL weight
@@ -59,6 +63,7 @@ class ExtractionConfig:
     decoder: str = "closed_loop"
     steps: int = 25_000
     classifier_steps: int = 1_000
+    classifier_input: str = "actions"
     batch_size: int = 128
     lr: float = 1e-3
     beta: float = 5e-4
@@ -74,6 +79,8 @@ class ExtractionConfig:
             raise ValueError(f"--weighting must be one of {WEIGHTINGS}, got {self.weighting!r}.")
         if self.sampling not in SAMPLINGS:
             raise ValueError(f"--sampling must be one of {SAMPLINGS}, got {self.sampling!r}.")
+        if self.classifier_input not in CLASSIFIER_INPUTS:
+            raise ValueError(f"--classifier-input must be one of {CLASSIFIER_INPUTS}, got {self.classifier_input!r}.")
         if self.teacher not in ("simulated", "store"):
             raise ValueError(f"--teacher must be 'simulated' or 'store', got {self.teacher!r}.")
         if self.temperature <= 0:

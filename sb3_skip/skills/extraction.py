@@ -101,7 +101,7 @@ class SkillExtractor:
     def train_classifier(self) -> None:
         """Label trajectories, fit the classifier, measure it on the unlabelled trajectories."""
         labels = self._labels()
-        self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon)
+        self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon, inputs=self.config.classifier_input)
         bar = tqdm(total=self.config.classifier_steps, desc="classifier", disable=not self.config.progress)
 
         def on_step(step: int, loss: float, accuracy: float) -> None:
@@ -217,7 +217,7 @@ class SkillExtractor:
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         if state["classifier"] is not None:
-            self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon)
+            self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon, inputs=self.config.classifier_input)
             self.classifier.load_state_dict(state["classifier"])
             self.classifier.eval()
         if "normalizer" in state:
