@@ -2,10 +2,12 @@
 
 Usage:
   python benchmarks/bench_extraction.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
-      [--episodes 50] [--heldout 30] [--workers 2] [--out benchmarks/results/extraction.json]
+      [--episodes 50] [--heldout 30] [--workers 2] [--merge EARLIER.json ...] [--out benchmarks/results/extraction.json]
 
 Names of the form GROUP:RUN (e.g. ``skip:s1 skip:s2``, extractions with other seeds) are also
-summarised per group: the mean over its runs and the standard error across runs.
+summarised per group: the mean over its runs and the standard error across runs. ``--merge
+FILE.json ...`` reports earlier ``--out`` files together with new runs (or alone): episode seeds
+and held-out demonstrations are fixed, so a model's numbers do not depend on the invocation.
 
 (a) Held-out reconstruction: fresh scripted demonstrations (seeds the dataset never used) are cut
     into H-step windows; each window is encoded (posterior mean) and decoded with the true states;
@@ -74,13 +76,45 @@ def reconstruction_error(checkpoint: SkillCheckpoint, sampler: WindowSampler) ->
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--skills", nargs="+", required=True, help="NAME=CHECKPOINT pairs")
+    parser.add_argument("--skills", nargs="+", default=[], help="NAME=CHECKPOINT pairs")
+    parser.add_argument("--merge", nargs="+", default=[], metavar="JSON",
+                        help="earlier --out files to report together with (or, without --skills, instead of) new runs; "
+                        "they must use the same --episodes and --heldout")
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--heldout", type=int, default=30, help="fresh expert demonstrations for (a)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    skills = dict(pair.split("=", 1) for pair in args.skills)
+    if not args.skills and not args.merge:
+        parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
+    summary, rollouts = merged_results(args.merge, args.episodes, args.heldout)
+    if args.skills:
+        new_summary, new_rollouts = evaluate(dict(pair.split("=", 1) for pair in args.skills), args)
+        summary.update(new_summary)
+        rollouts += new_rollouts
+    groups = summarise_groups(summary)
+    print_report(summary, groups)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"args": vars(args), "summary": summary, "groups": groups, "rollouts": rollouts}, f, indent=1)
+
+
+def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict, list]:
+    """The summaries and rollouts of earlier runs of this script (same episodes and held-out demos)."""
+    summary, rollouts = {}, []
+    for path in paths:
+        with open(path) as f:
+            earlier = json.load(f)
+        if (earlier["args"]["episodes"], earlier["args"]["heldout"]) != (episodes, heldout):
+            raise SystemExit(f"{path} used --episodes {earlier['args']['episodes']} --heldout {earlier['args']['heldout']}; "
+                             f"merge only results of --episodes {episodes} --heldout {heldout}.")
+        summary.update(earlier["summary"])
+        rollouts += earlier["rollouts"]
+    return summary, rollouts
+
+
+def evaluate(skills: dict[str, str], args: argparse.Namespace) -> tuple[dict, list]:
+    """(a) and (b) for each named checkpoint."""
     start = time.perf_counter()
     with mp.get_context("fork").Pool(args.workers) as pool:
         heldout = [r for r in pool.map(_heldout_job, range(args.heldout)) if r is not None]
@@ -106,24 +140,25 @@ def main() -> None:
         }
     print(f"{len(heldout)} held-out demonstrations ({sampler.num_windows.sum()} windows), "
           f"{args.episodes} prior-skill episodes per model, {time.perf_counter() - start:.0f} s")
-    print(f"{'skills':<10} {'held-out recon MSE':>19} {'subtasks/episode (s.e.)':>24} {'episodes >=1':>13} {'object displacement':>20}")
+    return summary, rollouts
+
+
+def print_report(summary: dict, groups: dict) -> None:
+    width = max([10] + [len(name) for name in summary])
+    print(f"{'skills':<{width}} {'held-out recon MSE':>19} {'subtasks/episode (s.e.)':>24} {'episodes >=1':>13} {'object displacement':>20}")
     for name, row in summary.items():
         per_episode = f"{row['subtasks_per_episode']:.2f} ({row['subtasks_per_episode_se']:.2f})"
-        print(f"{name:<10} {row['heldout_reconstruction_mse']:>19.4f} {per_episode:>24} "
+        print(f"{name:<{width}} {row['heldout_reconstruction_mse']:>19.4f} {per_episode:>24} "
               f"{row['episodes_with_a_subtask']:>13.0%} {row['object_displacement']:>20.3f}")
     for name, row in summary.items():
         print(f"{name}: episodes completing each subtask: {row['episodes_completing_each_subtask']}")
-    groups = summarise_groups(summary)
     if groups:
         print("\nper group (mean over runs, standard error across runs in brackets)")
-        print(f"{'group':<10} {'runs':>5} {'held-out recon MSE':>22} {'subtasks/episode':>18} {'episodes >=1':>18}")
+        print(f"{'group':<{width}} {'runs':>5} {'held-out recon MSE':>22} {'subtasks/episode':>18} {'episodes >=1':>18}")
         for group, row in groups.items():
             cells = [f"{row[k]:.{d}f} ({row[k + '_se']:.{d}f})" for k, d in
                      (("heldout_reconstruction_mse", 4), ("subtasks_per_episode", 2), ("episodes_with_a_subtask", 2))]
-            print(f"{group:<10} {row['runs']:>5} {cells[0]:>22} {cells[1]:>18} {cells[2]:>18}")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump({"args": vars(args), "summary": summary, "groups": groups, "rollouts": rollouts}, f, indent=1)
+            print(f"{group:<{width}} {row['runs']:>5} {cells[0]:>22} {cells[1]:>18} {cells[2]:>18}")
 
 
 def summarise_groups(summary: dict) -> dict:

@@ -82,6 +82,9 @@ def test_the_embedded_default_skills_run_in_the_kitchen():
     checkpoint = SkillCheckpoint.load(default_skills_path())
     assert checkpoint.info["extraction"]["weighting"] == "skip"
     assert checkpoint.info["metrics"]["classifier_accuracy_unlabelled"] >= 0.95
+    # Saved before the classifier's inputs were a setting: read back as the whole-window classifier
+    # it is (an actions-only one would not accept its weights).
+    assert checkpoint.classifier.inputs == "window"
     env = SkillEnv(make_kitchen_task("m"))  # no checkpoint given: the embedded default
     obs, _ = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.zeros(10, dtype=np.float32))

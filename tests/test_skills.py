@@ -70,8 +70,8 @@ def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset, inputs):
 
 
 def test_weighted_sampling_fills_batches_with_structured_windows_and_corrects_their_weight(tmp_path, tiny_dataset):
-    uniform = SkillExtractor(_config(tmp_path / "u", tiny_dataset))
-    weighted = SkillExtractor(_config(tmp_path / "w", tiny_dataset, sampling="weighted", batch_size=256))
+    uniform = SkillExtractor(_config(tmp_path / "u", tiny_dataset, sampling="uniform"))
+    weighted = SkillExtractor(_config(tmp_path / "w", tiny_dataset, batch_size=256))
     for extractor in (uniform, weighted):
         extractor.train_classifier()
     assert uniform.trajectory_weights is None

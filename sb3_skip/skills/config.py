@@ -21,11 +21,11 @@ class ExtractionConfig:
     :param out: path of the skill checkpoint to write
     :param weighting: ``skip``, ``exp`` or ``none``
     :param temperature: T of the ``exp`` weighting
-    :param sampling: ``uniform`` draws trajectories uniformly (on half-noisy data about half of each
-        batch is noise of weight ~0); ``weighted`` draws them in proportion to their classifier weight
-        and divides each window's weight by it: the same weighted objective with fuller batches (lower
-        held-out reconstruction error, prior behaviour unchanged in our measurement). No effect with
-        ``none`` weighting.
+    :param sampling: ``weighted`` draws trajectories in proportion to their classifier weight and
+        divides each window's weight by it: the same weighted objective, but batches of structured
+        windows, so SkiP fits the expert windows as often as the expert-only oracle does;
+        ``uniform`` draws trajectories uniformly (on half-noisy data about half of each batch is
+        noise of weight ~0, which halves the effective batch). No effect with ``none`` weighting.
     :param label_fraction: share of trajectories the simulated teacher labels
     :param teacher: ``simulated`` (labels from the recorded source) or ``store`` (only labels already
         in the label store, e.g. given by a person)
@@ -53,7 +53,7 @@ class ExtractionConfig:
     out: str
     weighting: str = "skip"
     temperature: float = 1.0
-    sampling: str = "uniform"
+    sampling: str = "weighted"
     label_fraction: float = 0.1
     teacher: str = "simulated"
     labels: str | None = None
