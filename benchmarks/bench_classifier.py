@@ -8,9 +8,9 @@ For each labelling seed the simulated teacher labels the same trajectories for b
 extraction's defaults: 10%, 1,000 steps); each classifier then scores every third window of the
 unlabelled trajectories. The table gives the trajectory accuracy (mean window probability > 0.5, the
 acceptance metric), the mean weight of random and expert windows, the share of random windows
-weighted above 0.5, and the share of all weight that falls on random windows. A random window
-costs the skill model about 60 times an expert window's reconstruction error, so that last share
-times 60 is roughly its share of the weighted reconstruction loss.
+weighted above 0.5, and the share of all weight that falls on random windows (a random window
+costs the skill model many times an expert window's reconstruction error, so a small share of
+weight is a larger share of the loss).
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ Usage:
 
 Names of the form GROUP:RUN (e.g. ``skip:s1 skip:s2``, extractions with other seeds) are also
 summarised per group: the mean over its runs and the standard error across runs. ``--merge
-FILE.json ...`` reports earlier ``--out`` files together with new runs (or alone): episode seeds
-and held-out demonstrations are fixed, so a model's numbers do not depend on the invocation.
+FILE.json ...`` reports earlier ``--out`` files together with new runs (or alone; ``FILE@OLD=NEW``
+renames a group of that file): episode seeds and held-out demonstrations are fixed, so a model's
+numbers do not depend on the invocation.
 
 (a) Held-out reconstruction: fresh scripted demonstrations (seeds the dataset never used) are cut
     into H-step windows; each window is encoded (posterior mean) and decoded with the true states;
@@ -77,9 +78,9 @@ def reconstruction_error(checkpoint: SkillCheckpoint, sampler: WindowSampler) ->
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--skills", nargs="+", default=[], help="NAME=CHECKPOINT pairs")
-    parser.add_argument("--merge", nargs="+", default=[], metavar="JSON",
-                        help="earlier --out files to report together with (or, without --skills, instead of) new runs; "
-                        "they must use the same --episodes and --heldout")
+    parser.add_argument("--merge", nargs="+", default=[], metavar="JSON[@OLD=NEW,...]",
+                        help="earlier --out files to report together with (or, without --skills, instead of) new runs, "
+                        "with the same --episodes and --heldout; @OLD=NEW renames group OLD of that file")
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--heldout", type=int, default=30, help="fresh expert demonstrations for (a)")
     parser.add_argument("--workers", type=int, default=2)
@@ -89,7 +90,10 @@ def main() -> None:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     summary, rollouts = merged_results(args.merge, args.episodes, args.heldout)
     if args.skills:
-        new_summary, new_rollouts = evaluate(dict(pair.split("=", 1) for pair in args.skills), args)
+        skills = dict(pair.split("=", 1) for pair in args.skills)
+        if set(skills) & set(summary):
+            parser.error(f"{', '.join(sorted(set(skills) & set(summary)))} is already in a --merge file: choose another name.")
+        new_summary, new_rollouts = evaluate(skills, args)
         summary.update(new_summary)
         rollouts += new_rollouts
     groups = summarise_groups(summary)
@@ -102,15 +106,31 @@ def main() -> None:
 def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict, list]:
     """The summaries and rollouts of earlier runs of this script (same episodes and held-out demos)."""
     summary, rollouts = {}, []
-    for path in paths:
+    for spec in paths:
+        path, _, renames = spec.partition("@")
+        rename = dict(pair.split("=", 1) for pair in renames.split(",") if pair)
         with open(path) as f:
-            earlier = json.load(f)
+            earlier = _renamed(json.load(f), rename)
         if (earlier["args"]["episodes"], earlier["args"]["heldout"]) != (episodes, heldout):
             raise SystemExit(f"{path} used --episodes {earlier['args']['episodes']} --heldout {earlier['args']['heldout']}; "
                              f"merge only results of --episodes {episodes} --heldout {heldout}.")
+        twice = sorted(set(summary) & set(earlier["summary"]))
+        if twice:
+            raise SystemExit(f"{path} repeats {', '.join(twice)}: rename its groups with {path}@OLD=NEW.")
         summary.update(earlier["summary"])
         rollouts += earlier["rollouts"]
     return summary, rollouts
+
+
+def _renamed(results: dict, rename: dict[str, str]) -> dict:
+    """``results`` with every ``GROUP:RUN`` (or bare) name whose group is in ``rename`` renamed."""
+    def name(old: str) -> str:
+        group, sep, run = old.partition(":")
+        return rename.get(group, group) + sep + run
+
+    results["summary"] = {name(k): v for k, v in results["summary"].items()}
+    results["rollouts"] = [{**r, "name": name(r["name"])} for r in results["rollouts"]]
+    return results
 
 
 def evaluate(skills: dict[str, str], args: argparse.Namespace) -> tuple[dict, list]:

@@ -7,9 +7,9 @@ window's likelihood during skill extraction. An ensemble of MLPs over one flatte
 The input can be the whole window (the paper's) or its actions alone. From 120 labelled trajectories
 the whole-window classifier also learns which *states* the labelled random trajectories visited;
 on the unlabelled ones it then scores 1-2% of random windows above 0.5 (mostly early ones, still near
-the expert state they started from). Such a window costs about 60 times an expert window's
-reconstruction error, so that 1% carries about 40% of the weighted reconstruction loss. The actions
-alone (random uniform against smooth) separate the classes without that shortcut.
+the expert state they started from), and such a window costs the skill model many times an expert
+window's reconstruction error. The actions alone (random uniform against smooth) separate the
+classes without that shortcut (``benchmarks/bench_classifier.py``; README, "Benchmarks").
 """
 
 from __future__ import annotations
