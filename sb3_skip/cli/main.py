@@ -98,7 +98,7 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         "resumes when started again with the same settings.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    from sb3_skip.skills.config import SAMPLINGS, WEIGHTINGS, ExtractionConfig
+    from sb3_skip.skills.config import CLASSIFIER_INPUTS, SAMPLINGS, WEIGHTINGS, ExtractionConfig
 
     defaults = ExtractionConfig(dataset="", out="")
     parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
@@ -121,7 +121,7 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--decoder", choices=("closed_loop", "open_loop"), default=defaults.decoder)
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
-    parser.add_argument("--classifier-input", choices=("actions", "window"), default=defaults.classifier_input,
+    parser.add_argument("--classifier-input", choices=CLASSIFIER_INPUTS, default=defaults.classifier_input,
                         help="what the classifier sees of a window: its actions, or states and actions (the paper's)")
     parser.add_argument("--batch-size", type=_positive_int, default=defaults.batch_size)
     parser.add_argument("--seed", type=int, default=defaults.seed)

@@ -18,10 +18,8 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from sb3_skip.skills.config import CLASSIFIER_INPUTS
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
-
-#: What the classifier sees of a window: ``actions`` (its H actions) or ``window`` (states too).
-CLASSIFIER_INPUTS = ("actions", "window")
 
 
 class WindowClassifier(nn.Module):

@@ -9,7 +9,7 @@ from typing import Any
 
 WEIGHTINGS = ("skip", "exp", "none")
 SAMPLINGS = ("weighted", "uniform")
-#: Same as :data:`sb3_skip.skills.classifier.CLASSIFIER_INPUTS` (not imported: keeps torch out of --help).
+#: What the extraction classifier sees of a window: its H actions, or its H + 1 states too.
 CLASSIFIER_INPUTS = ("actions", "window")
 
 

@@ -76,6 +76,8 @@ class SkillExtractor:
         self.model = build_model(self.model_config)
         self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)
         self.classifier: WindowClassifier | None = None
+        #: The labels the classifier was trained on, ``{episode index in sampler: 1 / 0}``.
+        self.labels: dict[int, int] = {}
         # Per-trajectory sampling weights (None: uniform sampling); set once the classifier has scored.
         self._set_trajectory_weights(None)
         self.metrics: dict[str, Any] = {}
@@ -100,7 +102,7 @@ class SkillExtractor:
 
     def train_classifier(self) -> None:
         """Label trajectories, fit the classifier, measure it on the unlabelled trajectories."""
-        labels = self._labels()
+        labels = self.labels = self._labels()
         self.classifier = WindowClassifier(OBS_DIM, ACTION_DIM, self.config.horizon, inputs=self.config.classifier_input)
         bar = tqdm(total=self.config.classifier_steps, desc="classifier", disable=not self.config.progress)
 
