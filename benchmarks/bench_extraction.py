@@ -2,13 +2,15 @@
 
 Usage:
   python benchmarks/bench_extraction.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
-      [--episodes 50] [--heldout 30] [--workers 2] [--merge EARLIER.json ...] [--out benchmarks/results/extraction.json]
+      [--episodes 50] [--heldout 30] [--workers 2] [--merge EARLIER.json ...] [--compare skip,none ...] \
+      [--out benchmarks/results/extraction.json]
 
 Names of the form GROUP:RUN (e.g. ``skip:s1 skip:s2``, extractions with other seeds) are also
 summarised per group: the mean over its runs and the standard error across runs. ``--merge
 FILE.json ...`` reports earlier ``--out`` files together with new runs (or alone; ``FILE@OLD=NEW``
 renames a group of that file): episode seeds and held-out demonstrations are fixed, so a model's
-numbers do not depend on the invocation.
+numbers do not depend on the invocation. ``--compare A,B`` tests two groups across their runs
+(seeds): the share of run pairs in which A beats B and a permutation p-value.
 
 (a) Held-out reconstruction: fresh scripted demonstrations (seeds the dataset never used) are cut
     into H-step windows; each window is encoded (posterior mean) and decoded with the true states;
@@ -32,6 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
+from sb3_skip.benchmark.stats import compare_runs  # noqa: E402
 from sb3_skip.data import collect  # noqa: E402
 from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint, WindowSampler  # noqa: E402
@@ -84,6 +87,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--heldout", type=int, default=30, help="fresh expert demonstrations for (a)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--compare", nargs="+", default=[], metavar="A,B",
+                        help="group pairs to test across runs: does A complete more subtasks (and reconstruct better) than B?")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     if not args.skills and not args.merge:
@@ -98,9 +103,11 @@ def main() -> None:
         rollouts += new_rollouts
     groups = summarise_groups(summary)
     print_report(summary, groups)
+    comparisons = compare_groups(summary, [pair.split(",") for pair in args.compare])
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"args": vars(args), "summary": summary, "groups": groups, "rollouts": rollouts}, f, indent=1)
+            json.dump({"args": vars(args), "summary": summary, "groups": groups, "comparisons": comparisons,
+                       "rollouts": rollouts}, f, indent=1)
 
 
 def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict, list]:
@@ -181,14 +188,46 @@ def print_report(summary: dict, groups: dict) -> None:
             print(f"{group:<{width}} {row['runs']:>5} {cells[0]:>22} {cells[1]:>18} {cells[2]:>18}")
 
 
-def summarise_groups(summary: dict) -> dict:
-    """Mean and standard error across the runs of each ``GROUP:RUN`` name (groups of >= 2 runs)."""
+def group_members(summary: dict) -> dict[str, list[dict]]:
+    """The rows of each ``GROUP:RUN`` name, by group."""
     members: dict[str, list[dict]] = {}
     for name, row in summary.items():
         if ":" in name:
             members.setdefault(name.split(":", 1)[0], []).append(row)
+    return members
+
+
+def compare_groups(summary: dict, pairs: list[list[str]]) -> list[dict]:
+    """For each (A, B): across runs (seeds), does A complete more subtasks and reconstruct better than B?
+
+    Each run is one number (its mean over episodes), since the extraction seed, not the episodes,
+    is what varies most; see :func:`sb3_skip.benchmark.stats.compare_runs`.
+    """
+    members, comparisons = group_members(summary), []
+    for pair in pairs:
+        missing = [g for g in pair if len(members.get(g, [])) < 2]
+        if len(pair) != 2 or missing:
+            raise SystemExit(f"--compare takes A,B with two groups of >= 2 runs each; got {','.join(pair)!r} "
+                             f"(groups with >= 2 runs: {', '.join(g for g, rows in members.items() if len(rows) >= 2)}).")
+        a, b = (members[g] for g in pair)
+        behaviour = compare_runs([r["subtasks_per_episode"] for r in a], [r["subtasks_per_episode"] for r in b])
+        # Lower reconstruction error is better: test -MSE.
+        recon = compare_runs([-r["heldout_reconstruction_mse"] for r in a], [-r["heldout_reconstruction_mse"] for r in b])
+        comparisons.append({"a": pair[0], "b": pair[1], "subtasks_per_episode": behaviour, "reconstruction": recon})
+    if comparisons:
+        print("\nacross runs: A beats B in what share of (run of A, run of B) pairs; one-sided permutation p-value")
+        for c in comparisons:
+            s, r = c["subtasks_per_episode"], c["reconstruction"]
+            print(f"{c['a']} vs {c['b']} ({s['runs'][0]} vs {s['runs'][1]} runs): subtasks/episode {s['difference']:+.2f}, "
+                  f"A higher in {s['superiority']:.0%} of pairs, p = {s['p_value']:.4f}; held-out recon MSE "
+                  f"{-r['difference']:+.4f}, A lower in {r['superiority']:.0%} of pairs, p = {r['p_value']:.4f}")
+    return comparisons
+
+
+def summarise_groups(summary: dict) -> dict:
+    """Mean and standard error across the runs of each ``GROUP:RUN`` name (groups of >= 2 runs)."""
     groups = {}
-    for group, rows in members.items():
+    for group, rows in group_members(summary).items():
         if len(rows) < 2:
             continue
         out = {"runs": len(rows)}
