@@ -94,16 +94,20 @@ def main() -> None:
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     summary, rollouts = merged_results(args.merge, args.episodes, args.heldout)
-    if args.skills:
-        skills = dict(pair.split("=", 1) for pair in args.skills)
-        if set(skills) & set(summary):
-            parser.error(f"{', '.join(sorted(set(skills) & set(summary)))} is already in a --merge file: choose another name.")
+    skills = dict(pair.split("=", 1) for pair in args.skills)
+    if set(skills) & set(summary):
+        parser.error(f"{', '.join(sorted(set(skills) & set(summary)))} is already in a --merge file: choose another name.")
+    pairs = [pair.split(",") for pair in args.compare]
+    problem = compare_problem(pairs, list(summary) + list(skills))
+    if problem:  # before any evaluation, which can take long
+        parser.error(problem)
+    if skills:
         new_summary, new_rollouts = evaluate(skills, args)
         summary.update(new_summary)
         rollouts += new_rollouts
     groups = summarise_groups(summary)
     print_report(summary, groups)
-    comparisons = compare_groups(summary, [pair.split(",") for pair in args.compare])
+    comparisons = compare_groups(summary, pairs)
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"args": vars(args), "summary": summary, "groups": groups, "comparisons": comparisons,
@@ -197,6 +201,16 @@ def group_members(summary: dict) -> dict[str, list[dict]]:
     return members
 
 
+def compare_problem(pairs: list[list[str]], names: list[str]) -> str | None:
+    """What is wrong with ``--compare`` pairs, given every ``GROUP:RUN`` name to be reported (None: nothing)."""
+    runs = {group: len(rows) for group, rows in group_members(dict.fromkeys(names)).items()}
+    for pair in pairs:
+        if len(pair) != 2 or any(runs.get(g, 0) < 2 for g in pair):
+            return (f"--compare takes A,B with two groups of >= 2 runs each; got {','.join(pair)!r} "
+                    f"(groups with >= 2 runs: {', '.join(g for g, n in runs.items() if n >= 2) or 'none'}).")
+    return None
+
+
 def compare_groups(summary: dict, pairs: list[list[str]]) -> list[dict]:
     """For each (A, B): across runs (seeds), does A complete more subtasks and reconstruct better than B?
 
@@ -205,10 +219,6 @@ def compare_groups(summary: dict, pairs: list[list[str]]) -> list[dict]:
     """
     members, comparisons = group_members(summary), []
     for pair in pairs:
-        missing = [g for g in pair if len(members.get(g, [])) < 2]
-        if len(pair) != 2 or missing:
-            raise SystemExit(f"--compare takes A,B with two groups of >= 2 runs each; got {','.join(pair)!r} "
-                             f"(groups with >= 2 runs: {', '.join(g for g, rows in members.items() if len(rows) >= 2)}).")
         a, b = (members[g] for g in pair)
         behaviour = compare_runs([r["subtasks_per_episode"] for r in a], [r["subtasks_per_episode"] for r in b])
         # Lower reconstruction error is better: test -MSE.
