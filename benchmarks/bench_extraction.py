@@ -105,9 +105,8 @@ def main() -> None:
         new_summary, new_rollouts = evaluate(skills, args)
         summary.update(new_summary)
         rollouts += new_rollouts
-    groups = summarise_groups(summary)
-    print_report(summary, groups)
-    comparisons = compare_groups(summary, pairs)
+    groups, comparisons = summarise_groups(summary), compare_groups(summary, pairs)
+    print_report(summary, groups, comparisons)
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"args": vars(args), "summary": summary, "groups": groups, "comparisons": comparisons,
@@ -174,7 +173,7 @@ def evaluate(skills: dict[str, str], args: argparse.Namespace) -> tuple[dict, li
     return summary, rollouts
 
 
-def print_report(summary: dict, groups: dict) -> None:
+def print_report(summary: dict, groups: dict, comparisons: list[dict]) -> None:
     width = max([10] + [len(name) for name in summary])
     print(f"{'skills':<{width}} {'held-out recon MSE':>19} {'subtasks/episode (s.e.)':>24} {'episodes >=1':>13} {'object displacement':>20}")
     for name, row in summary.items():
@@ -190,6 +189,13 @@ def print_report(summary: dict, groups: dict) -> None:
             cells = [f"{row[k]:.{d}f} ({row[k + '_se']:.{d}f})" for k, d in
                      (("heldout_reconstruction_mse", 4), ("subtasks_per_episode", 2), ("episodes_with_a_subtask", 2))]
             print(f"{group:<{width}} {row['runs']:>5} {cells[0]:>22} {cells[1]:>18} {cells[2]:>18}")
+    if comparisons:
+        print("\nacross runs: A beats B in what share of (run of A, run of B) pairs; one-sided permutation p-value")
+    for c in comparisons:
+        s, r = c["subtasks_per_episode"], c["reconstruction"]
+        print(f"{c['a']} vs {c['b']} ({s['runs'][0]} vs {s['runs'][1]} runs): subtasks/episode {s['difference']:+.2f}, "
+              f"A higher in {s['superiority']:.0%} of pairs, p = {s['p_value']:.4f}; held-out recon MSE "
+              f"{-r['difference']:+.4f}, A lower in {r['superiority']:.0%} of pairs, p = {r['p_value']:.4f}")
 
 
 def group_members(summary: dict) -> dict[str, list[dict]]:
@@ -224,13 +230,6 @@ def compare_groups(summary: dict, pairs: list[list[str]]) -> list[dict]:
         # Lower reconstruction error is better: test -MSE.
         recon = compare_runs([-r["heldout_reconstruction_mse"] for r in a], [-r["heldout_reconstruction_mse"] for r in b])
         comparisons.append({"a": pair[0], "b": pair[1], "subtasks_per_episode": behaviour, "reconstruction": recon})
-    if comparisons:
-        print("\nacross runs: A beats B in what share of (run of A, run of B) pairs; one-sided permutation p-value")
-        for c in comparisons:
-            s, r = c["subtasks_per_episode"], c["reconstruction"]
-            print(f"{c['a']} vs {c['b']} ({s['runs'][0]} vs {s['runs'][1]} runs): subtasks/episode {s['difference']:+.2f}, "
-                  f"A higher in {s['superiority']:.0%} of pairs, p = {s['p_value']:.4f}; held-out recon MSE "
-                  f"{-r['difference']:+.4f}, A lower in {r['superiority']:.0%} of pairs, p = {r['p_value']:.4f}")
     return comparisons
 
 

@@ -40,9 +40,7 @@ def compare_runs(a: Sequence[float], b: Sequence[float], samples: int = 100_000,
     else:
         rng = np.random.default_rng(seed)
         firsts = np.array([rng.permutation(len(pooled))[:n] for _ in range(samples)])
-    in_a = np.zeros((len(firsts), len(pooled)), dtype=bool)
-    np.put_along_axis(in_a, firsts, True, axis=1)
-    sums = (in_a * pooled).sum(axis=1)
+    sums = pooled[firsts].sum(axis=1)  # of the runs relabelled "a", one row per relabelling
     differences = sums / n - (pooled.sum() - sums) / len(b)
     wins = (a[:, None] > b[None, :]).mean() + 0.5 * (a[:, None] == b[None, :]).mean()
     return {
