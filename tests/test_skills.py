@@ -280,3 +280,47 @@ def test_the_numpy_decoder_matches_torch():
         with th.no_grad():
             expected = decoder.model.decoder.act(decoder._state(obs), th.as_tensor(z)[None])[0].numpy()
         np.testing.assert_allclose(decoder.action(obs, 0), expected, atol=1e-5)
+
+
+@pytest.mark.parametrize("decoder_kind", ["closed_loop", "open_loop"])
+def test_a_decoder_fitted_to_saturated_actions_reproduces_them_when_executed(decoder_kind):
+    """The loss scores the executed action tanh(output): saturated commands (|a| = 0.98, as the
+    scripted expert's gripper) come out at 0.98 through SkillDecoder, not at tanh(0.98) = 0.75."""
+    from sb3_skip.skills.execution import SkillDecoder
+    from sb3_skip.skills.windows import StateNormalizer
+
+    th.manual_seed(0)
+    rng = np.random.default_rng(0)
+    signs = rng.choice([-1.0, 1.0], size=(8, 1, 9))
+    actions = th.as_tensor(np.repeat(0.98 * signs, 10, axis=1), dtype=th.float32)  # (8 windows, H, 9)
+    states = th.as_tensor(rng.normal(0, 1, size=(8, 11, 59)), dtype=th.float32)
+    states[:, :, 9:18] = th.as_tensor(signs, dtype=th.float32)  # the state says which command is due
+    model = SkillModel(SkillModelConfig(obs_dim=59, action_dim=9, hidden=32, decoder=decoder_kind))
+    optimizer = th.optim.Adam(model.parameters(), lr=3e-3)
+    for _ in range(300):
+        loss = model.window_loss(model.losses(states, actions)).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    normalizer = StateNormalizer(mean=np.zeros(59), std=np.ones(59))
+    decoder = SkillDecoder(SkillCheckpoint(config=model.config, model=model.eval(), normalizer=normalizer))
+    executed = []
+    for window in range(8):
+        decoder.start(model.encode_mean(states[window : window + 1], actions[window : window + 1])[0].numpy())
+        executed.append([decoder.action(states[window, k].numpy(), k) for k in range(10)])
+    errors = np.abs(np.asarray(executed) - actions.numpy())
+    assert np.all(np.sign(executed) == np.sign(actions.numpy()))
+    # A loss on the raw output leaves every entry at tanh(0.98) = 0.75, 0.23 off. (The open-loop
+    # decoder's first action depends on z alone and is still learning it after 300 steps.)
+    assert np.median(errors) < 0.03, f"median executed-action error {np.median(errors):.3f}"
+    if decoder_kind == "closed_loop":
+        assert errors.max() < 0.03, f"executed actions differ from the saturated targets by up to {errors.max():.3f}"
+
+
+def test_the_cosine_schedule_decays_the_learning_rate_to_zero(tmp_path, tiny_dataset):
+    extractor = SkillExtractor(_config(tmp_path, tiny_dataset, weighting="none", steps=100, lr_schedule="cosine"))
+    rates = [extractor.learning_rate(s) for s in (0, 50, 100)]
+    assert rates[0] == pytest.approx(1e-3) and rates[1] == pytest.approx(5e-4) and rates[2] == pytest.approx(0.0)
+    assert SkillExtractor(_config(tmp_path / "c", tiny_dataset, weighting="none")).learning_rate(20) == pytest.approx(1e-3)
+    with pytest.raises(ValueError, match="lr-schedule"):
+        _config(tmp_path, tiny_dataset, lr_schedule="linear")

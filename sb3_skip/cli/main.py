@@ -98,7 +98,7 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         "resumes when started again with the same settings.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    from sb3_skip.skills.config import CLASSIFIER_INPUTS, SAMPLINGS, WEIGHTINGS, ExtractionConfig
+    from sb3_skip.skills.config import CLASSIFIER_INPUTS, LR_SCHEDULES, SAMPLINGS, WEIGHTINGS, ExtractionConfig
 
     defaults = ExtractionConfig(dataset="", out="")
     parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
@@ -124,6 +124,8 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--classifier-input", choices=CLASSIFIER_INPUTS, default=defaults.classifier_input,
                         help="what the classifier sees of a window: its actions, or states and actions (the paper's)")
     parser.add_argument("--batch-size", type=_positive_int, default=defaults.batch_size)
+    parser.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=defaults.lr_schedule,
+                        help="skill-model learning rate: constant, or cosine decay to 0 at --steps")
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.set_defaults(func=_run_extract)
 
@@ -149,6 +151,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         classifier_steps=args.classifier_steps,
         classifier_input=args.classifier_input,
         batch_size=args.batch_size,
+        lr_schedule=args.lr_schedule,
         seed=args.seed,
     )
     checkpoint = extract_skills(config)

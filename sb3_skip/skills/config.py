@@ -11,6 +11,8 @@ WEIGHTINGS = ("skip", "exp", "none")
 SAMPLINGS = ("weighted", "uniform")
 #: What the extraction classifier sees of a window: its H actions, or its H + 1 states too.
 CLASSIFIER_INPUTS = ("actions", "window")
+#: Skill-model learning-rate schedules: constant, or cosine decay from ``lr`` to 0 over ``steps``.
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass
@@ -40,6 +42,9 @@ class ExtractionConfig:
         and actions, the paper's; see :mod:`sb3_skip.skills.classifier` for why not the default)
     :param batch_size: windows per skill-model step
     :param lr: skill-model learning rate (RAdam)
+    :param lr_schedule: ``constant`` or ``cosine`` (decay to 0 at ``steps``): at a constant rate
+        the skills' fidelity swings between checkpoints, so where training stops picks a random
+        point of the swing; the decay settles the last steps
     :param beta: KL weight
     :param horizon: H
     :param latent_dim: size of z
@@ -66,6 +71,7 @@ class ExtractionConfig:
     classifier_input: str = "actions"
     batch_size: int = 128
     lr: float = 1e-3
+    lr_schedule: str = "constant"
     beta: float = 5e-4
     horizon: int = 10
     latent_dim: int = 10
@@ -79,6 +85,8 @@ class ExtractionConfig:
             raise ValueError(f"--weighting must be one of {WEIGHTINGS}, got {self.weighting!r}.")
         if self.sampling not in SAMPLINGS:
             raise ValueError(f"--sampling must be one of {SAMPLINGS}, got {self.sampling!r}.")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"--lr-schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}.")
         if self.classifier_input not in CLASSIFIER_INPUTS:
             raise ValueError(f"--classifier-input must be one of {CLASSIFIER_INPUTS}, got {self.classifier_input!r}.")
         if self.teacher not in ("simulated", "store"):

@@ -17,6 +17,7 @@ started again with the same settings resumes from its last training-state checkp
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -168,8 +169,16 @@ class SkillExtractor:
             w = self.classifier(self.classifier_normalizer(states), actions)
         return th.exp(w / self.config.temperature) if self.config.weighting == "exp" else w
 
+    def learning_rate(self, step: int) -> float:
+        """The skill model's learning rate at gradient step ``step`` (0-based) under the schedule."""
+        if self.config.lr_schedule == "constant":
+            return self.config.lr
+        return 0.5 * self.config.lr * (1.0 + math.cos(math.pi * min(step, self.config.steps) / self.config.steps))
+
     def train_step(self) -> dict[str, float]:
         """One gradient step on a batch of weighted windows."""
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.learning_rate(self.step)
         states, actions, weights, _ = self.sample_batch()
         self.model.train()
         terms = self.model.losses(self.normalizer(states), actions)
@@ -180,7 +189,7 @@ class SkillExtractor:
         loss.backward()
         self.optimizer.step()
         logged = {name: float((weights * value.detach()).sum() / weights.sum().clamp_min(1e-8)) for name, value in terms.items()}
-        logged.update(loss=float(loss), mean_weight=float(weights.mean()))
+        logged.update(loss=float(loss), mean_weight=float(weights.mean()), lr=self.optimizer.param_groups[0]["lr"])
         return logged
 
     # ---- resumable state ---------------------------------------------------------------------------

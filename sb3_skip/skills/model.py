@@ -9,6 +9,19 @@ Wang et al. "Skill Preferences", CoRL 2021.
 - skill prior p(z | s_0) fitted to the detached posterior, so it does not shape the encoder;
 - beta-VAE loss. Every term of a window's loss is multiplied by that window's weight.
 
+The decoder is trained as it is executed. Execution squashes the decoder's output with tanh
+(:meth:`ClosedLoopDecoder.act`, :class:`~sb3_skip.skills.execution.SkillDecoder`), so the
+reconstruction term scores ``tanh(output)`` against the recorded action, a unit-variance Gaussian on
+the executed action. A loss on the raw output (SPiRL's) teaches the decoder to emit 0.98 for a
+saturated command, which executes as tanh(0.98) = 0.75: the scripted expert's gripper is always
++-1 and 12-37% of its arm entries exceed 0.95, so such a skill never closes the gripper fully
+nor moves the arm as fast as the demonstration. A tanh-Gaussian likelihood (a Gaussian on
+atanh(a)) would score the same executed action, but it needs the recorded actions clipped off
++-1, and its error grows without bound toward the clip (atanh(0.999) - atanh(0.98) = 1.5 for an
+executed difference of 0.02): saturated entries would dominate the loss for differences that
+execution cannot see. The squared error of the executed action weighs every entry by what it
+does in the env.
+
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
 change the gradient. LayerNorm is per sample and behaves the same in training and execution.
@@ -173,9 +186,10 @@ class SkillModel(nn.Module):
         mean_q, log_std_q = self.posterior(states[:, :horizon], actions)
         noise = th.randn(mean_q.shape, generator=generator, device=mean_q.device)
         z = mean_q + log_std_q.exp() * noise
-        predicted = self.decoder(states[:, :horizon], z, actions)
-        # Unit-variance Gaussian NLL up to a constant, averaged over time and action dims.
-        reconstruction = 0.5 * ((predicted - actions) ** 2).mean(dim=(1, 2))
+        executed = th.tanh(self.decoder(states[:, :horizon], z, actions))
+        # Unit-variance Gaussian NLL of the executed (tanh-squashed) action, up to a constant,
+        # averaged over time and action dims (module docstring: why not the raw output).
+        reconstruction = 0.5 * ((executed - actions) ** 2).mean(dim=(1, 2))
         kl = gaussian_kl(mean_q, log_std_q, th.zeros_like(mean_q), th.zeros_like(log_std_q)).mean(dim=1)
         mean_p, log_std_p = self.prior(states[:, 0])
         prior = gaussian_kl(mean_q.detach(), log_std_q.detach(), mean_p, log_std_p).mean(dim=1)

@@ -1,0 +1,139 @@
+"""Skill fidelity of extracted skills, checkpoints side by side (see sb3_skip.benchmark.fidelity).
+
+Usage:
+  python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
+      [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--workers 2] [--out fidelity.json]
+
+For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds no collection
+uses; checked against ``--dataset`` when given):
+(a) posterior replay from the start state: share of demonstrations whose subtask the replay completes;
+(b) one skill from each recorded window start state: end-effector error and gripper-opening error
+    at the window's end, median and 90th percentile, in cm.
+(c) For each task (m, k, mk, kb, mkb, kbc), ``--episodes`` episodes of the task's horizon with
+    skills sampled from the learned prior (no RL): subtasks per episode in the task's order (what
+    the task reward counts) and how many episodes did each of its subtasks (any order).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import torch as th  # noqa: E402
+
+from sb3_skip.benchmark import fidelity  # noqa: E402
+from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv  # noqa: E402
+from sb3_skip.skills import SkillCheckpoint  # noqa: E402
+from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
+
+#: The paper's six tasks, in the order of the tables.
+TASK_CODES = ("m", "k", "mk", "kb", "mkb", "kbc")
+_CACHE: dict = {}
+
+
+def _decoder(path: str) -> SkillDecoder:
+    if path not in _CACHE:
+        _CACHE[path] = SkillDecoder(SkillCheckpoint.load(path))
+    return _CACHE[path]
+
+
+def _subtask_job(job: tuple[str, str, str, int]) -> dict:
+    name, path, subtask, demos = job
+    th.set_num_threads(1)
+    env = KitchenTaskEnv(SUBTASKS)
+    result = fidelity.subtask_fidelity(_decoder(path), subtask, fidelity.fresh_demonstrations(env, subtask, demos), env)
+    return {"name": name, **result.summary()}
+
+
+def _task_job(job: tuple[str, str, str, int]) -> dict:
+    name, path, task, episodes = job
+    th.set_num_threads(1)
+    return {"name": name, **fidelity.prior_task_rollouts(_decoder(path), task, episodes, seed=2_000)}
+
+
+def dataset_seeds(path: str) -> list[int]:
+    from sb3_skip.data.dataset import load_offline_dataset
+
+    return [int(e.seed) for e in load_offline_dataset(path)]
+
+
+def evaluate_fidelity(skills: dict[str, str], demos: int, episodes: int, workers: int) -> dict:
+    """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``."""
+    subtask_jobs = [(n, p, s, demos) for n, p in skills.items() for s in SUBTASKS]
+    task_jobs = [(n, p, t, episodes) for n, p in skills.items() for t in TASK_CODES]
+    with mp.get_context("fork").Pool(workers) as pool:
+        subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
+        task_rows = pool.map(_task_job, task_jobs, chunksize=1) if episodes else []
+    results = {name: {"checkpoint": path, "subtasks": {}, "tasks": {}} for name, path in skills.items()}
+    for row in subtask_rows:
+        results[row.pop("name")]["subtasks"][row["subtask"]] = row
+    for row in task_rows:
+        results[row.pop("name")]["tasks"][row["task"]] = row
+    return results
+
+
+def print_fidelity(results: dict) -> None:
+    """One table per measurement, checkpoints side by side."""
+    names = list(results)
+    width = 15
+    head = "".join(f"{n:>{max(width, len(n) + 2)}}" for n in names)
+
+    def row(label: str, cells: list[str]) -> None:
+        print(f"{label:<16}" + "".join(f"{c:>{max(width, len(n) + 2)}}" for c, n in zip(cells, names)))
+
+    print("(a) posterior replay from the start state: demonstrations whose subtask the replay completes")
+    print(f"{'subtask':<16}{head}")
+    for s in SUBTASKS:
+        row(s, [f"{r['subtasks'][s]['replay_completed']}/{r['subtasks'][s]['demonstrations']}" for r in results.values()])
+    print("\n(b) one skill from each window's recorded start: end-effector error, cm, median / 90th percentile")
+    print(f"{'subtask':<16}{head}")
+    for s in SUBTASKS:
+        row(s, [f"{r['subtasks'][s]['ee_error_cm_median']:.2f} / {r['subtasks'][s]['ee_error_cm_p90']:.2f}" for r in results.values()])
+    print("\n(b) gripper-opening error, cm, median / 90th percentile")
+    print(f"{'subtask':<16}{head}")
+    for s in SUBTASKS:
+        row(s, [f"{r['subtasks'][s]['grip_error_cm_median']:.2f} / {r['subtasks'][s]['grip_error_cm_p90']:.2f}" for r in results.values()])
+    if any(r["tasks"] for r in results.values()):
+        print("\n(c) prior rollouts (no RL): ordered subtasks per episode [episodes doing each subtask, any order]")
+        print(f"{'task':<16}{head}")
+        for t in TASK_CODES:
+            cells = []
+            for r in results.values():
+                x = r["tasks"].get(t)
+                cells.append("-" if x is None else f"{x['ordered_subtasks_per_episode']:.2f} " + "[" + " ".join(
+                    str(v) for v in x["episodes_completing_each_subtask"].values()) + f"]/{x['episodes']}")
+            row(f"{t} ({', '.join(TASKS[t].subtasks)})"[:15], cells)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--skills", nargs="+", required=True, help="NAME=CHECKPOINT pairs")
+    parser.add_argument("--demos", type=int, default=20, help="fresh demonstrations per subtask")
+    parser.add_argument("--episodes", type=int, default=50, help="prior-rollout episodes per task (0: skip (c))")
+    parser.add_argument("--dataset", default=None, help="training dataset whose seeds the demonstrations must avoid")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default=None, help="JSON file for the results")
+    args = parser.parse_args()
+    skills = dict(pair.split("=", 1) for pair in args.skills)
+    missing = [p for p in skills.values() if not os.path.isfile(p)]
+    if missing:
+        parser.error(f"no such checkpoint: {', '.join(missing)}")
+    if args.dataset:
+        fidelity.check_seeds_unused([s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset))
+    start = time.perf_counter()
+    results = evaluate_fidelity(skills, args.demos, args.episodes, args.workers)
+    print(f"{args.demos} fresh demonstrations per subtask, {args.episodes} prior episodes per task, "
+          f"{time.perf_counter() - start:.0f} s\n")
+    print_fidelity(results)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"args": vars(args), "results": results}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,242 @@
+"""Skill fidelity: do the extracted skills do what the demonstrations did?
+
+Three measurements of a skill checkpoint, each on the thing itself rather than on a loss:
+
+- **posterior replay**: a fresh scripted demonstration of one subtask is cut into H-step windows;
+  from the demonstration's start state the closed-loop decoder executes each window's posterior
+  mean in turn (exactly what :class:`~sb3_skip.skills.execution.SkillDecoder` does in the skill
+  env). Does the replay complete the subtask the demonstration completed?
+- **one-skill fidelity**: from each window's recorded start state (the simulator state is
+  restored), execute that window's posterior mean for H steps; how far is the end effector from
+  where the demonstration's was at the window's end, and how far apart are the gripper openings?
+  Errors do not compound across skills here, so this isolates one skill's precision.
+- **prior rollouts**: episodes of a kitchen task in which skills sampled from the learned prior
+  are executed (no RL); which of the task's subtasks get done, in the task's order and in any order.
+
+Demonstrations are made fresh with seeds that no dataset collection uses (see
+:func:`fidelity_seeds`), with the dataset's action noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import mujoco
+import numpy as np
+import torch as th
+
+from sb3_skip.data.collect import DEMO_ACTION_NOISE
+from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv, subtasks_done, validate_subtasks
+from sb3_skip.skills.execution import SkillDecoder
+
+#: Base of the fidelity demonstrations' seeds. Collection seeds are 32-bit hashes of
+#: ``(collection seed, kind, index, attempt)``; these are small consecutive integers, one block of
+#: 10,000 per subtask, so a clash with a dataset's seed is checked (:func:`check_seeds_unused`), not assumed.
+FIDELITY_SEED_BASE = 1_000_000
+#: Finger joints of the simulator's qpos: the gripper opening is their sum (metres).
+FINGER_QPOS = (7, 8)
+
+
+def fidelity_seeds(subtask: str, count: int) -> list[int]:
+    """Candidate seeds of a subtask's fidelity demonstrations (more than ``count``: some may fail)."""
+    base = FIDELITY_SEED_BASE + 10_000 * SUBTASKS.index(subtask)
+    return list(range(base, base + 4 * count))
+
+
+def check_seeds_unused(seeds: Sequence[int], dataset_seeds: Sequence[int]) -> None:
+    """Raise if any fidelity seed generated an episode of the training dataset."""
+    clash = sorted(set(int(s) for s in seeds) & set(int(s) for s in dataset_seeds))
+    if clash:
+        raise ValueError(f"Fidelity demonstration seeds {clash[:5]} are in the training dataset; "
+                         "change FIDELITY_SEED_BASE so held-out demonstrations stay held out.")
+
+
+def fresh_demonstrations(env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE) -> list[EpisodeRecord]:
+    """``count`` scripted demonstrations of ``subtask`` from the kitchen's start state that complete it.
+
+    :param env: a kitchen env (any task; the demonstration sets its own subtask)
+    :param subtask: one of the seven subtasks
+    :param count: how many completed demonstrations to return
+    :param action_noise: the dataset's action noise
+    """
+    from sb3_skip.experts import rollout_expert
+
+    demos = []
+    for seed in fidelity_seeds(subtask, count):
+        demo = rollout_expert(env, [subtask], seed, action_noise=action_noise)
+        if subtask in demo.subtasks_completed:
+            demos.append(demo)
+        if len(demos) == count:
+            return demos
+    raise RuntimeError(f"The scripted expert completed {subtask} in only {len(demos)} of {4 * count} tries.")
+
+
+def _windows(demo: EpisodeRecord, horizon: int) -> list[int]:
+    """Start steps of the windows that tile the demonstration (the last one aligned with its end)."""
+    steps = len(demo.actions)
+    if steps < horizon:
+        raise ValueError(f"A demonstration of {steps} steps is shorter than one skill ({horizon} steps).")
+    starts = list(range(0, steps - horizon + 1, horizon))
+    if starts[-1] + horizon < steps:
+        starts.append(steps - horizon)
+    return starts
+
+
+@th.no_grad()
+def posterior_means(decoder: SkillDecoder, demo: EpisodeRecord, starts: Sequence[int]) -> np.ndarray:
+    """The posterior mean z of the demonstration's windows that start at ``starts``, shape (n, latent)."""
+    horizon, checkpoint = decoder.horizon, decoder.checkpoint
+    states = th.as_tensor(np.stack([demo.observations[s : s + horizon + 1] for s in starts]), dtype=th.float32)
+    actions = th.as_tensor(np.stack([demo.actions[s : s + horizon] for s in starts]), dtype=th.float32)
+    return checkpoint.model.encode_mean(checkpoint.normalizer(states), actions).numpy()
+
+
+def _restore(env: KitchenTaskEnv, demo: EpisodeRecord, step: int) -> np.ndarray:
+    obs, _ = env.reset(seed=int(demo.seed), options={"qpos": demo.qpos[step], "qvel": demo.qvel[step]})
+    return obs
+
+
+def _run_skill(env: KitchenTaskEnv, decoder: SkillDecoder, obs: np.ndarray, z: np.ndarray, steps: int,
+               watch: str | None = None) -> tuple[np.ndarray, bool]:
+    """Execute skill z for ``steps`` env steps; also whether subtask ``watch`` was done at some step."""
+    decoder.start(z)
+    done = False
+    for k in range(steps):
+        obs, _, _, _, _ = env.step(decoder.action(obs, k))
+        done = done or (watch is not None and watch in subtasks_done(env.qpos, (watch,)))
+    return obs, done
+
+
+def posterior_replay(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, subtask: str) -> bool:
+    """Replay the demonstration's own posterior skills from its start state; True if ``subtask`` got done."""
+    starts = _windows(demo, decoder.horizon)
+    zs = posterior_means(decoder, demo, starts)
+    obs = _restore(env, demo, 0)
+    # An end-aligned last window overlaps its predecessor: run only the steps the demonstration has left.
+    steps = [b - a for a, b in zip(starts, starts[1:])] + [decoder.horizon]
+    for z, n in zip(zs, steps):
+        obs, done = _run_skill(env, decoder, obs, z, n, watch=subtask)
+        if done:
+            return True
+    return False
+
+
+def _end_effector(env: KitchenTaskEnv, qpos: np.ndarray) -> np.ndarray:
+    """World position of the end-effector site for a simulator configuration (env state is kept)."""
+    kitchen = env.unwrapped
+    model, data = kitchen.model, kitchen.data
+    saved = data.qpos.copy()
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    position = data.site_xpos[model.site("end_effector").id].copy()
+    data.qpos[:] = saved
+    mujoco.mj_kinematics(model, data)
+    return position
+
+
+def one_skill_errors(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord) -> tuple[np.ndarray, np.ndarray]:
+    """For each full window: end-effector and gripper-opening errors (metres) after executing its z once."""
+    horizon = decoder.horizon
+    starts = list(range(0, len(demo.actions) - horizon + 1, horizon))
+    zs = posterior_means(decoder, demo, starts)
+    ee_errors, grip_errors = [], []
+    site = env.unwrapped.model.site("end_effector").id
+    for start, z in zip(starts, zs):
+        obs = _restore(env, demo, start)
+        _run_skill(env, decoder, obs, z, horizon)
+        reached = env.unwrapped.data.site_xpos[site].copy()
+        wanted = _end_effector(env, demo.qpos[start + horizon])
+        ee_errors.append(float(np.linalg.norm(reached - wanted)))
+        opening = env.qpos[list(FINGER_QPOS)].sum()
+        grip_errors.append(float(abs(opening - demo.qpos[start + horizon][list(FINGER_QPOS)].sum())))
+    return np.asarray(ee_errors), np.asarray(grip_errors)
+
+
+@dataclass
+class SubtaskFidelity:
+    """Fidelity of a checkpoint's skills on fresh demonstrations of one subtask.
+
+    :param subtask: the subtask
+    :param demonstrations: how many demonstrations were replayed
+    :param replay_completed: how many posterior replays completed the subtask
+    :param ee_error: one-skill end-effector errors (metres), one per window
+    :param grip_error: one-skill gripper-opening errors (metres), one per window
+    """
+
+    subtask: str
+    demonstrations: int
+    replay_completed: int
+    ee_error: np.ndarray = field(repr=False)
+    grip_error: np.ndarray = field(repr=False)
+
+    def summary(self) -> dict:
+        """Median and 90th percentiles in centimetres, replay share."""
+        cm = lambda values, q: float(np.quantile(values, q) * 100)  # noqa: E731
+        return {
+            "subtask": self.subtask,
+            "demonstrations": self.demonstrations,
+            "replay_completed": self.replay_completed,
+            "replay_share": self.replay_completed / self.demonstrations,
+            "windows": int(len(self.ee_error)),
+            "ee_error_cm_median": cm(self.ee_error, 0.5),
+            "ee_error_cm_p90": cm(self.ee_error, 0.9),
+            "grip_error_cm_median": cm(self.grip_error, 0.5),
+            "grip_error_cm_p90": cm(self.grip_error, 0.9),
+        }
+
+
+def subtask_fidelity(decoder: SkillDecoder, subtask: str, demos: Sequence[EpisodeRecord], env: KitchenTaskEnv | None = None) -> SubtaskFidelity:
+    """Posterior replay and one-skill fidelity of ``decoder`` on demonstrations of ``subtask``."""
+    env = env or KitchenTaskEnv(SUBTASKS)
+    completed, ee, grip = 0, [], []
+    for demo in demos:
+        completed += posterior_replay(env, decoder, demo, subtask)
+        e, g = one_skill_errors(env, decoder, demo)
+        ee.append(e)
+        grip.append(g)
+    return SubtaskFidelity(subtask, len(demos), completed, np.concatenate(ee), np.concatenate(grip))
+
+
+def prior_task_rollouts(decoder: SkillDecoder, task: str, episodes: int, seed: int = 0,
+                        max_steps: int | None = None) -> dict:
+    """Episodes of prior-sampled skills on a kitchen task (no RL), counted in the task's order and in any order.
+
+    :param decoder: the skills
+    :param task: a task code of :data:`~sb3_skip.envs.kitchen.TASKS` (``"k"``, ``"mkb"``, ...)
+    :param episodes: number of episodes (seeds ``seed .. seed + episodes - 1``)
+    :param max_steps: episode length; default the task's horizon
+    :return: mean ordered subtasks per episode (what the task reward counts), and for each of the
+        task's subtasks the number of episodes in which it got done (any order)
+    """
+    if task not in TASKS:
+        raise ValueError(f"Unknown task {task!r}; tasks are {sorted(TASKS)}.")
+    subtasks = validate_subtasks(TASKS[task].subtasks)
+    horizon = max_steps or TASKS[task].horizon
+    env = KitchenTaskEnv(subtasks)
+    ordered, any_order = [], {s: 0 for s in subtasks}
+    for episode in range(episodes):
+        rng = np.random.default_rng(seed + episode)
+        obs, info = env.reset(seed=seed + episode)
+        seen: set[str] = set()
+        steps = 0
+        while steps < horizon and not info["is_success"]:
+            decoder.start(decoder.sample_prior(obs, rng))
+            for k in range(min(decoder.horizon, horizon - steps)):
+                obs, _, terminated, _, info = env.step(decoder.action(obs, k))
+                steps += 1
+                seen.update(subtasks_done(env.qpos, subtasks))
+                if terminated:
+                    break
+        ordered.append(info["subtasks_completed"])
+        for s in seen:
+            any_order[s] += 1
+    return {
+        "task": task,
+        "episodes": episodes,
+        "episode_steps": horizon,
+        "ordered_subtasks_per_episode": float(np.mean(ordered)),
+        "success": float(np.mean([n == len(subtasks) for n in ordered])),
+        "episodes_completing_each_subtask": any_order,
+    }
