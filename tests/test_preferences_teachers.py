@@ -200,3 +200,57 @@ def test_the_human_teacher_posts_queries_and_never_blocks(tmp_path):
     restored.load_state_dict(teacher.state_dict())
     store.answer(open_queries[1].id, None, annotator="alice")  # skipped
     assert [(a.query_id, a.label) for a in restored.collect()] == [(open_queries[1].id, None)]
+
+
+def kitchen_segment(env, actions_per_skill, key="e@0"):
+    """A 5-skill segment recorded in the real kitchen: observations (noisy) and simulator qpos."""
+    obs, _ = env.reset(seed=int(key.split("@")[1]) if "@" in key else 0)
+    boundary, qpos = [obs], [env.qpos.copy()]
+    for action in actions_per_skill:
+        for _ in range(10):
+            obs, *_ = env.step(action)
+        boundary.append(obs)
+        qpos.append(env.qpos.copy())
+    boundary = np.asarray(boundary)
+    return Segment(key=key, episode=key.split("@")[0], start=0, obs=boundary[:5], skills=np.zeros((5, 10)),
+                   true_rewards=np.zeros(5), last_obs=boundary[5], stages=[0] * 6, qpos=np.asarray(qpos))
+
+
+def test_idle_kitchen_segments_are_equal_for_the_scripted_teacher():
+    """The kitchen's observation noise must not decide between segments that leave the kettle alone."""
+    from sb3_skip.envs.kitchen import KitchenTaskEnv
+
+    env = KitchenTaskEnv(["kettle"])
+    rng = np.random.default_rng(0)
+    # Small arm motions far from the kettle: the kettle is untouched in both segments.
+    idle = [kitchen_segment(env, rng.uniform(-0.2, 0.2, size=(5, 9)), key=f"e{i}@{i}") for i in range(6)]
+    teacher = make_teacher("scripted", "k")
+    observed = ScriptedPreferenceTeacher("k", progress_tolerance=0.0)
+    labels, noise_decided = [], 0
+    for a, b in zip(idle[::2], idle[1::2]):
+        labels.append(teacher.answer(a, b))
+        # The observations alone differ (noise) where the simulator's kettle did not move.
+        a_obs, b_obs = (Segment(**{**vars(s), "qpos": None}) for s in (a, b))
+        noise_decided += observed.answer(a_obs, b_obs) != 0.5
+    assert labels == [0.5] * 3
+    assert noise_decided == 3  # without the noise-free state and the tolerance: coin flips
+
+
+def test_a_two_centimetre_difference_of_progress_is_decisive_and_noise_still_flips():
+    def with_qpos(kettle_x_end, key):
+        qpos = np.zeros((6, 30))
+        qpos[:, 23:30] = KETTLE_GOAL
+        qpos[:, 23] = np.linspace(start, kettle_x_end, 6)  # only x is off the goal: distance = |x - goal x|
+        return Segment(key=key, episode=key, start=0, obs=np.zeros((5, 59)), skills=np.zeros((5, 10)),
+                       true_rewards=np.zeros(5), last_obs=np.zeros(59), stages=[0] * 6, qpos=qpos)
+
+    start = KETTLE_GOAL[0] + 0.2
+    toward = with_qpos(start - 0.02, "a")  # 2 cm toward the goal
+    still = with_qpos(start, "b")
+    assert make_teacher("scripted", "k").answer(still, toward) == 1.0
+    assert make_teacher("scripted", "k").answer(toward, still) == 0.0
+    assert make_teacher("scripted", "k").answer(still, with_qpos(start - 0.005, "c")) == 0.5
+    mistake = make_teacher("mistake", "k", seed=0, eps_mistake=0.3)
+    answers = np.array([mistake.answer(still, toward) for _ in range(2000)])
+    assert abs((answers == 0.0).mean() - 0.3) < 0.03
+    assert all(mistake.answer(still, with_qpos(start - 0.005, "c")) == 0.5 for _ in range(50))  # ties are not flipped

@@ -15,6 +15,13 @@ The scripted teacher's rules (algorithm-notes section 6), compared in this order
 3. progress toward the goal of the next unfinished subtask,
    ``||s_first - goal|| - ||s_last - goal||`` on that subtask's state entries, with the segment's
    FIRST and LAST states (the released code used the last state twice, so its rule 3 was always 0).
+   The states are the simulator's noise-free joint positions, which segments recorded in a skill
+   env carry (``Segment.qpos``); the observations are used only for segments without them. Progress
+   differences below ``progress_tolerance`` are a tie. With exact comparison, objects that nobody
+   touched decided between two segments: their joints settle by up to 2e-3 in five skills from the
+   start state (measured: microwave 1.1e-3, hinge cabinet 1.8e-3, kettle 2.8e-4) and the observations
+   add noise on top; 20 of 20 pairs of idle segments got a decisive label, so on the kettle tasks,
+   where most early segments are idle, most labels were coin flips that the reward model learned.
 
 B-Pref's noise models need one number per segment, a "return". The scripted teacher's return is the
 sum over the segment's transitions of ``reward_weight * r_t + p_t``, plus ``stage_weight * stage``
@@ -127,6 +134,11 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
     :param reward_weight: weight of the task reward in the return; default ``stage_weight * (subtasks + 1)``
     :param return_scale: fixed typical segment return for the thresholds; default the running mean
         of |return| over every segment the teacher has seen
+    :param progress_tolerance: rule 3 calls two segments equal when their progress differs by less
+        than this (joint units: metres or radians). 0.01 is 1 cm of the kettle's travel or 0.01 rad
+        of a hinge: small against a subtask (the microwave opens 0.75 rad, the kettle moves about
+        0.5 m, completion is within 0.3 of the goal) and five times the settling of an untouched
+        object over five skills (up to 2e-3)
     :param name: annotator name
     """
 
@@ -142,6 +154,7 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         stage_weight: float = 10.0,
         reward_weight: float | None = None,
         return_scale: float | None = None,
+        progress_tolerance: float = 0.01,
         name: str = "scripted",
     ):
         if isinstance(task_subtasks, str) and task_subtasks in TASKS:
@@ -156,6 +169,9 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
             raise ValueError(f"The rationality beta must be >= 0, got {beta}.")
         if return_scale is not None and return_scale < 0:
             raise ValueError(f"return_scale must be >= 0, got {return_scale}.")
+        if progress_tolerance < 0:
+            raise ValueError(f"progress_tolerance must be >= 0, got {progress_tolerance}.")
+        self.progress_tolerance = float(progress_tolerance)
         self.eps_skip, self.eps_equal, self.eps_mistake = float(eps_skip), float(eps_equal), float(eps_mistake)
         self.gamma, self.beta = float(gamma), float(beta)
         self.stage_weight = float(stage_weight)
@@ -181,11 +197,17 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         return self.subtasks[stage] if stage < len(self.subtasks) else None
 
     def goal_distances(self, segment: Segment) -> np.ndarray:
-        """Distance of the next unfinished subtask's joints from its goal at each skill boundary (M + 1)."""
+        """Distance of the next unfinished subtask's joints from its goal at each skill boundary (M + 1).
+
+        Read from the noise-free simulator state when the segment has it, else from the observations.
+        """
         subtask = self.next_subtask(segment)
         if subtask is None:
             return np.zeros(segment.length + 1)
-        values = segment.boundary_obs[:, subtask_obs_indices(subtask)].astype(np.float64)
+        if segment.qpos is not None:
+            values = np.asarray(segment.qpos, dtype=np.float64)[:, SUBTASK_QPOS_INDICES[subtask]]
+        else:
+            values = segment.boundary_obs[:, subtask_obs_indices(subtask)].astype(np.float64)
         return np.linalg.norm(values - SUBTASK_GOALS[subtask], axis=1)
 
     def progress(self, segment: Segment) -> float:
@@ -212,7 +234,7 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
     def rational_label(self, seg0: Segment, seg1: Segment, weights: np.ndarray | None = None) -> float:
         """The rules, lexicographically: task reward, then stage at the last state, then progress.
 
-        Returns 0.5 when the two segments tie on all three.
+        Returns 0.5 when the two segments tie on all three (progress within ``progress_tolerance``).
         """
         weights = np.ones(seg0.length) if weights is None else weights
         myopic = bool(np.any(weights != 1.0))
@@ -222,8 +244,9 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
             # Without weighting, rule 3 is exactly ||s_first - goal|| - ||s_last - goal||.
             progress = float((weights * self.transition_progress(segment)).sum()) if myopic else self.progress(segment)
             keys.append((float((weights * segment.true_rewards).sum()), segment.last_stage, progress))
-        for value0, value1 in zip(*keys):
-            if value0 != value1:
+        tolerances = (0.0, 0.0, self.progress_tolerance)
+        for value0, value1, tolerance in zip(*keys, tolerances):
+            if abs(value1 - value0) > tolerance:
                 return 1.0 if value1 > value0 else 0.0
         return 0.5
 
