@@ -69,6 +69,8 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
     assert "preferences/" in result.stdout and "reward_accuracy" in result.stdout
     run = tmp_path / "sac" / "KitchenMicrowave-v0_1"
     assert (run / "KitchenMicrowave-v0.zip").is_file() and (run / "evaluations.npz").is_file()
+    # The zoo would choose a best model with the true reward: a preference run keeps the final one only.
+    assert not (run / "best_model.zip").exists()
     config = (run / "KitchenMicrowave-v0" / "config.yml").read_text()
     assert "PreferenceRewardWrapper" in config and "PreferenceCallback" in config
     state_dir = tmp_path / "preferences" / "sac_KitchenMicrowave-v0_seed0"

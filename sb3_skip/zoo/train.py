@@ -27,11 +27,12 @@ classifier, the same relabelling and no-leak guarantees).
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
 from pathlib import Path
-from typing import Any, NamedTuple, Sequence
+from typing import Any, Iterator, NamedTuple, Sequence
 
 import yaml
 
@@ -341,6 +342,34 @@ def train(
     saved = sys.argv
     sys.argv = argv
     try:
-        rl_zoo3.train.train()
+        with _no_best_model(reward in LEARNED_REWARDS):
+            rl_zoo3.train.train()
     finally:
         sys.argv = saved
+
+
+@contextlib.contextmanager
+def _no_best_model(active: bool) -> Iterator[None]:
+    """Keep the zoo's evaluations but not its ``best_model.zip`` while ``active``.
+
+    The zoo's evaluation callback ranks models by the evaluation env's episode return, which is the
+    true task reward. A model chosen with it is not a result of learning from a learned reward, so
+    runs with ``--reward preferences|sparse`` keep only the final model (and ``evaluations.npz``,
+    the learning curve).
+    """
+    if not active:
+        yield
+        return
+    import rl_zoo3.exp_manager as exp_manager
+
+    original = exp_manager.EvalCallback
+
+    def curve_only(*args: Any, **kwargs: Any) -> Any:
+        kwargs.update(best_model_save_path=None, callback_on_new_best=None)
+        return original(*args, **kwargs)
+
+    exp_manager.EvalCallback = curve_only
+    try:
+        yield
+    finally:
+        exp_manager.EvalCallback = original
