@@ -158,3 +158,12 @@ def test_rgb_array_render_returns_an_image():
     env.close()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # not a blank image
+
+
+def test_importing_the_kitchen_does_not_print_the_adroit_notice():
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-c", "import sb3_skip.envs.kitchen"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "AdroitHand" not in result.stderr and "AdroitHand" not in result.stdout

@@ -15,7 +15,27 @@ from typing import Any, Iterable, Sequence
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium_robotics.envs.franka_kitchen.kitchen_env import (
+
+
+def _silence_adroit_notice() -> None:
+    """Drop gymnasium-robotics' import-time notice about the Adroit envs' rewards, and only it.
+
+    It is printed (not warned) on every import and concerns envs this project never uses; any
+    other notice of the installed version is still printed.
+    """
+    try:
+        import farama_notifications
+    except ImportError:
+        return
+    notices = farama_notifications.notifications.get("gymnasium_robotics", {})
+    adroit = getattr(farama_notifications, "GYMNASIUM_ROBOTICS_ADROIT_WARNING", None)
+    for version in [v for v, message in notices.items() if message == adroit]:
+        del notices[version]
+
+
+_silence_adroit_notice()
+
+from gymnasium_robotics.envs.franka_kitchen.kitchen_env import (  # noqa: E402
     BONUS_THRESH,
     OBS_ELEMENT_GOALS,
     OBS_ELEMENT_INDICES,
