@@ -15,6 +15,9 @@ numbers do not depend on the invocation. ``--compare A,B`` tests two groups acro
 (a) Held-out reconstruction: fresh scripted demonstrations (seeds the dataset never used) are cut
     into H-step windows; each window is encoded (posterior mean) and decoded with the true states;
     the table gives the mean squared error of the executed actions tanh(decoder) against the demo's.
+(c) With ``--fidelity-demos N``: skill fidelity (``benchmarks/bench_fidelity.py``) on N fresh
+    demonstrations of each subtask: posterior replay from the start state and one-skill
+    end-effector / gripper errors, the checkpoints side by side.
 (b) Behaviour: episodes from the kitchen's start state in which skills sampled from the learned
     prior are executed by the decoder for 280 env steps (28 skills, no RL); the table gives the mean
     number of subtasks completed per episode (any order), the share of episodes completing at least
@@ -89,6 +92,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--compare", nargs="+", default=[], metavar="A,B",
                         help="group pairs to test across runs: does A complete more subtasks (and reconstruct better) than B?")
+    parser.add_argument("--fidelity-demos", type=int, default=0,
+                        help="also measure skill fidelity of the new --skills on this many fresh demonstrations per subtask")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     if not args.skills and not args.merge:
@@ -107,10 +112,17 @@ def main() -> None:
         rollouts += new_rollouts
     groups, comparisons = summarise_groups(summary), compare_groups(summary, pairs)
     print_report(summary, groups, comparisons)
+    fidelity = None
+    if args.fidelity_demos and skills:
+        from bench_fidelity import evaluate_fidelity, print_fidelity
+
+        fidelity = evaluate_fidelity(skills, args.fidelity_demos, 0, args.workers)
+        print()
+        print_fidelity(fidelity)
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"args": vars(args), "summary": summary, "groups": groups, "comparisons": comparisons,
-                       "rollouts": rollouts}, f, indent=1)
+                       "rollouts": rollouts, "fidelity": fidelity}, f, indent=1)
 
 
 def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict, list]:

@@ -1,0 +1,84 @@
+"""Skill fidelity measurements: a perfect replay scores perfectly, a useless one does not."""
+
+import numpy as np
+import pytest
+
+from sb3_skip.benchmark import fidelity
+from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+class ReplayDecoder:
+    """Stands in for SkillDecoder: "skill" z is a window's start step, executed as the demo's own actions."""
+
+    horizon = 10
+
+    def __init__(self, demo, zero: bool = False):
+        self.demo, self.zero = demo, zero
+
+    def start(self, z):
+        self.first = int(z[0])
+
+    def action(self, obs, step):
+        return np.zeros(9, dtype=np.float32) if self.zero else self.demo.actions[self.first + step]
+
+
+@pytest.fixture(scope="module")
+def env_and_demo():
+    env = KitchenTaskEnv(SUBTASKS)
+    (demo,) = fidelity.fresh_demonstrations(env, "light switch", 1)
+    return env, demo
+
+
+@pytest.fixture()
+def window_starts_as_skills(monkeypatch):
+    monkeypatch.setattr(fidelity, "posterior_means", lambda decoder, demo, starts: np.asarray(starts, float)[:, None])
+
+
+def test_replaying_the_demonstration_itself_is_faithful(env_and_demo, window_starts_as_skills):
+    env, demo = env_and_demo
+    assert "light switch" in demo.subtasks_completed and len(demo.actions) % 10 != 0  # the end-aligned window is used
+    decoder = ReplayDecoder(demo)
+    assert fidelity.posterior_replay(env, decoder, demo, "light switch")
+    ee, grip = fidelity.one_skill_errors(env, decoder, demo)
+    assert len(ee) == len(demo.actions) // 10 == len(grip)
+    assert ee.max() < 2e-3 and grip.max() < 1e-3  # metres: the same actions from the same state
+
+
+def test_a_decoder_that_does_nothing_is_caught(env_and_demo, window_starts_as_skills):
+    env, demo = env_and_demo
+    decoder = ReplayDecoder(demo, zero=True)
+    assert not fidelity.posterior_replay(env, decoder, demo, "light switch")
+    ee, _ = fidelity.one_skill_errors(env, decoder, demo)
+    assert np.median(ee) > 0.01  # the demonstration's hand moves more than 1 cm in most windows
+
+
+def test_fidelity_of_a_real_checkpoint_and_prior_rollouts(tmp_path, env_and_demo):
+    from sb3_skip.data.dataset import write_dataset
+    from sb3_skip.skills import ExtractionConfig, extract_skills
+    from sb3_skip.skills.execution import SkillDecoder
+
+    env, demo = env_and_demo
+    dataset = write_dataset([demo, demo], tmp_path / "tiny-fidelity-v0")
+    checkpoint = extract_skills(ExtractionConfig(dataset=str(dataset), out=str(tmp_path / "s.pt"), weighting="none",
+                                                 steps=2, batch_size=4, progress=False))
+    decoder = SkillDecoder(checkpoint)
+    result = fidelity.subtask_fidelity(decoder, "light switch", [demo], env)
+    summary = result.summary()
+    assert summary["demonstrations"] == 1 and summary["windows"] == len(demo.actions) // 10
+    assert 0 <= summary["ee_error_cm_median"] <= summary["ee_error_cm_p90"]
+    rollouts = fidelity.prior_task_rollouts(decoder, "mk", episodes=2, max_steps=20)
+    assert rollouts["episodes"] == 2 and rollouts["episode_steps"] == 20
+    assert set(rollouts["episodes_completing_each_subtask"]) == {"microwave", "kettle"}
+    assert rollouts == fidelity.prior_task_rollouts(decoder, "mk", episodes=2, max_steps=20)  # seeded
+    with pytest.raises(ValueError, match="Unknown task"):
+        fidelity.prior_task_rollouts(decoder, "zz", episodes=1)
+
+
+def test_fidelity_seeds_must_not_be_training_seeds():
+    seeds = fidelity.fidelity_seeds("kettle", 20)
+    assert len(set(seeds)) == 80 and not set(seeds) & set(fidelity.fidelity_seeds("microwave", 20))
+    fidelity.check_seeds_unused(seeds, [1, 2, 3])
+    with pytest.raises(ValueError, match="in the training dataset"):
+        fidelity.check_seeds_unused(seeds, [seeds[3]])
