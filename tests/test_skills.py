@@ -321,6 +321,7 @@ def test_the_cosine_schedule_decays_the_learning_rate_to_zero(tmp_path, tiny_dat
     extractor = SkillExtractor(_config(tmp_path, tiny_dataset, weighting="none", steps=100, lr_schedule="cosine"))
     rates = [extractor.learning_rate(s) for s in (0, 50, 100)]
     assert rates[0] == pytest.approx(1e-3) and rates[1] == pytest.approx(5e-4) and rates[2] == pytest.approx(0.0)
-    assert SkillExtractor(_config(tmp_path / "c", tiny_dataset, weighting="none")).learning_rate(20) == pytest.approx(1e-3)
+    constant = _config(tmp_path / "c", tiny_dataset, weighting="none", lr_schedule="constant")
+    assert SkillExtractor(constant).learning_rate(20) == pytest.approx(1e-3)
     with pytest.raises(ValueError, match="lr-schedule"):
         _config(tmp_path, tiny_dataset, lr_schedule="linear")

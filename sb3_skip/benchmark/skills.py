@@ -1,7 +1,7 @@
 """The skill checkpoints a grid needs: found in a folder, or extracted there from the dataset.
 
 ``skills-skip.pt`` falls back to the embedded default when no dataset is given (``sb3-skip
-extract`` on the default collected dataset with the defaults before 2026-12-14, see its note in
+extract`` on the default collected dataset with the defaults of 2026-12-16, see its note in
 ``sb3_skip/assets``); the others are made with ``sb3-skip extract`` once and
 reused by every later run and invocation (extraction resumes itself if interrupted).
 """

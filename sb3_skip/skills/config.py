@@ -71,7 +71,7 @@ class ExtractionConfig:
     classifier_input: str = "actions"
     batch_size: int = 128
     lr: float = 1e-3
-    lr_schedule: str = "constant"
+    lr_schedule: str = "cosine"
     beta: float = 5e-4
     horizon: int = 10
     latent_dim: int = 10
