@@ -18,34 +18,62 @@ from sb3_skip.wrappers.skill_env import SkillEnv
 VIDEO_SIZE = 256
 
 
-def load_agent(path: str | os.PathLike, algo: str = "sac"):
-    """Load a saved SB3 model with the algorithm class the zoo uses for ``algo``."""
+def load_agent(path: str | os.PathLike, algo: str | None = None):
+    """Load a saved SB3 model with the algorithm class the zoo uses for ``algo``.
+
+    :param path: the model zip
+    :param algo: zoo algorithm name; ``None`` infers it (:func:`infer_algo`)
+    """
     from rl_zoo3.utils import ALGOS
 
     from sb3_skip.zoo.train import register_zoo_algorithms
 
     register_zoo_algorithms()
-    if algo not in ALGOS:
-        raise ValueError(f"Unknown --algo {algo}; known: {sorted(ALGOS)}.")
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"No saved agent at {path}.")
-    return ALGOS[algo].load(path, device="cpu")
+    algo = algo or infer_algo(path)
+    if algo not in ALGOS:
+        raise ValueError(f"Unknown --algo {algo}; known: {sorted(ALGOS)}.")
+    try:
+        return ALGOS[algo].load(path, device="cpu")
+    except KeyError as error:  # e.g. a TQC zip loaded as SAC: parameters the class does not have
+        inferred = infer_algo(path, default=None)
+        hint = f" (the file looks like --algo {inferred})" if inferred and inferred != algo else ""
+        raise ValueError(f"{path} was not saved by --algo {algo}{hint}: pass the algorithm it was trained with.") from error
 
 
-def skills_from_run(model_path: str | os.PathLike) -> tuple[bool, str | None]:
-    """Whether a zoo run acted in skill space, and with which skills, from its saved config.yml."""
-    model_path = Path(model_path)
-    for config in (model_path.parent / model_path.stem / "config.yml", *model_path.parent.glob("*/config.yml")):
-        if config.is_file():
-            with open(config) as f:
-                items = dict(yaml.load(f, Loader=yaml.UnsafeLoader))
-            for wrapper in items.get("env_wrapper") or []:
-                for name, kwargs in wrapper.items():
-                    if name.endswith("SkillEnv"):
-                        return True, (kwargs or {}).get("skills")
-            return False, None
-    return True, None
+#: The module of the policy class recorded in a model zip, and the zoo algorithm it belongs to.
+_POLICY_MODULE_ALGOS = {
+    "sb3_skip.algos.prior_sac.policies": "sac",
+    "sb3_contrib.tqc.policies": "tqc",
+    "stable_baselines3.td3.policies": "td3",
+    "stable_baselines3.sac.policies": "atomic_sac",
+    "stable_baselines3.common.policies": "ppo",
+}
+
+
+def infer_algo(path: str | os.PathLike, default: str | None = "sac") -> str | None:
+    """The zoo algorithm of a saved model: the zoo run folder's name (``logs/ALGO/ENV_N/``), else the zip's policy class.
+
+    :param path: the model zip
+    :param default: returned when neither tells
+    """
+    import json
+    import zipfile
+
+    from rl_zoo3.utils import ALGOS
+
+    path = Path(path)
+    # RL Zoo saves a run as <log folder>/<algo>/<env id>_<n>/<env id>.zip (best_model.zip beside it).
+    if path.parent.parent.name in ALGOS and (path.parent / path.parent.name.rsplit("_", 1)[0] / "config.yml").is_file():
+        return path.parent.parent.name
+    try:
+        with zipfile.ZipFile(path) as archive:
+            module = json.loads(archive.read("data")).get("policy_class", {}).get("__module__", "")
+    except (KeyError, ValueError, zipfile.BadZipFile):
+        return default
+    return _POLICY_MODULE_ALGOS.get(module, default)
 
 
 class FrameRecorder(gym.Wrapper):

@@ -119,3 +119,10 @@ def test_console_script_is_installed():
     result = subprocess.run([str(script), "collect", "--help"], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert "--overwrite" in result.stdout
+
+
+def test_label_with_a_folder_as_store_says_which_file_to_give(tmp_path, capsys):
+    from sb3_skip.cli.main import main
+
+    assert main(["label", "--store", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err

@@ -266,7 +266,8 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--model", required=True, help="saved agent (.zip), e.g. logs/sac/KitchenMicrowave-v0_1/KitchenMicrowave-v0.zip")
     parser.add_argument("--env", required=True, help="the kitchen task id it was trained on")
-    parser.add_argument("--algo", default="sac", help="zoo algorithm name it was trained with")
+    parser.add_argument("--algo", default=None,
+                        help="zoo algorithm name it was trained with (default: read from the zoo run folder or the zip)")
     parser.add_argument("--skills", default=None, help="skill checkpoint; default: the one in the run's config.yml")
     parser.add_argument("--episodes", type=_positive_int, default=50)
     parser.add_argument("--seed", type=int, default=0)
@@ -329,6 +330,11 @@ def _add_label(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_label(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    if Path(args.store).is_dir():
+        raise ValueError(f"--store {args.store} is a folder; give the SQLite file in it, e.g. "
+                         f"{Path(args.store) / 'preferences.db'} (a trainer's) or {Path(args.store) / 'labels.db'} (an extraction's).")
     if args.export:
         from sb3_skip.labelling.export import export_labels
 
