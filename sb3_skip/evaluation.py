@@ -76,6 +76,21 @@ def infer_algo(path: str | os.PathLike, default: str | None = "sac") -> str | No
     return _POLICY_MODULE_ALGOS.get(module, default)
 
 
+def skills_from_run(model_path: str | os.PathLike) -> tuple[bool, str | None]:
+    """Whether a zoo run acted in skill space, and with which skills, from its saved config.yml."""
+    model_path = Path(model_path)
+    for config in (model_path.parent / model_path.stem / "config.yml", *model_path.parent.glob("*/config.yml")):
+        if config.is_file():
+            with open(config) as f:
+                items = dict(yaml.load(f, Loader=yaml.UnsafeLoader))
+            for wrapper in items.get("env_wrapper") or []:
+                for name, kwargs in wrapper.items():
+                    if name.endswith("SkillEnv"):
+                        return True, (kwargs or {}).get("skills")
+            return False, None
+    return True, None
+
+
 class FrameRecorder(gym.Wrapper):
     """Keeps a rendered frame after every (atomic) step; place it under the skill env.
 
