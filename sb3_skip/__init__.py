@@ -4,9 +4,13 @@ Wang, Lee, Hakhamaneshi, Abbeel, Laskin. "Skill Preferences: Learning to Extract
 Robotic Skills from Human Feedback." CoRL 2021.
 
 Importing the package registers the kitchen task envs (``KitchenMicrowaveKettle-v0``, ...), so
-``gym.make`` and RL Zoo's ``--gym-packages sb3_skip`` find them.
+``gym.make`` and RL Zoo's ``--gym-packages sb3_skip`` find them. The main classes are reachable
+from here, imported on first use so that ``import sb3_skip`` stays light (no torch)::
+
+    from sb3_skip import PriorSAC, SkillEnv, make_kitchen_task
 """
 
+import importlib
 import os
 
 from sb3_skip.envs import TASKS, register_kitchen_tasks
@@ -16,4 +20,24 @@ with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _file:
 
 register_kitchen_tasks()
 
-__all__ = ["TASKS", "__version__"]
+#: Public names imported on first access, and the module that holds each.
+_LAZY = {
+    "PriorSAC": "sb3_skip.algos",
+    "SkillEnv": "sb3_skip.wrappers",
+    "make_kitchen_task": "sb3_skip.envs",
+    "KitchenTaskEnv": "sb3_skip.envs",
+    "SkillCheckpoint": "sb3_skip.skills",
+    "PreferenceRewardWrapper": "sb3_skip.preferences",
+    "PreferenceCallback": "sb3_skip.preferences",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'sb3_skip' has no attribute {name!r}")
+
+
+__all__ = ["TASKS", "__version__", *_LAZY]
