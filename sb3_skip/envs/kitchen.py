@@ -82,7 +82,7 @@ class KitchenTask:
     horizon: int
 
 
-#: SkiP's six tasks (algorithm-notes section 7).
+#: SkiP's six tasks (docs/design.md section 1, kitchen tasks).
 TASKS: dict[str, KitchenTask] = {
     task.code: task
     for task in (

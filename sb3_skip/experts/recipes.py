@@ -3,7 +3,7 @@
 Each recipe is a generator over actions that starts wherever the previous subtask left the arm
 (it first backs away from the furniture, then approaches its own object) and returns whether
 the subtask is done. Geometry is read from the simulator's sites and bodies; the approach
-directions, gains and grasp strategies follow ``shared/reference/scripted-expert-facts.md``.
+directions, gains and grasp strategies are those of ``docs/design.md`` section 2 (scripted experts).
 """
 
 from __future__ import annotations

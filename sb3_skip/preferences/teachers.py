@@ -8,7 +8,7 @@ Boltzmann-rational, mistake). Lee, Smith, Abbeel, "PEBBLE", ICML 2021: the frame
 Every teacher answers ``answer(seg0, seg1)`` with 1 (segment 1 preferred), 0 (segment 0),
 0.5 (equally good) or None (skipped, or for a human: not answered yet).
 
-The scripted teacher's rules (algorithm-notes section 6), compared in this order:
+The scripted teacher's rules (docs/design.md section 8), compared in this order:
 
 1. the true task reward earned in the segment (the larger sum wins);
 2. the number of leading (ordered) subtasks of the task completed at the segment's last state;

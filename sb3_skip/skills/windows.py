@@ -25,7 +25,7 @@ class StateNormalizer:
     clip: float = 10.0
 
     #: Floor on the std: static object coordinates have std ~0, and a tiny floor turns
-    #: off-distribution states into huge inputs (algorithm-notes section 9).
+    #: off-distribution states into huge inputs (docs/design.md section 4, skill model).
     STD_FLOOR = 0.05
 
     @classmethod

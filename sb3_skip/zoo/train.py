@@ -6,7 +6,7 @@ then the zoo's ``train()`` runs: its log folders, evaluation callback, checkpoin
 overrides, TensorBoard and Optuna tuning all work as usual. ``--algo sac`` is SkiP's
 prior-regularised SAC in skill space.
 
-The paper's two action-space baselines (algorithm-notes section 8) run the same way, without the
+The paper's two action-space baselines (docs/design.md section 9) run the same way, without the
 skill env: ``--algo flat_sac`` (``flat_sac.yml``) is prior-regularised SAC toward a flat
 single-step behaviour prior (``--skills`` from ``sb3-skip extract --model flat``, required), and
 ``--algo atomic_sac`` (``atomic_sac.yml``) is SB3 SAC whose actor a

@@ -1,4 +1,4 @@
-# The paper's *Flat Prior* baseline (algorithm-notes section 8): SAC in the ATOMIC action space
+# The paper's *Flat Prior* baseline (docs/design.md section 9): SAC in the ATOMIC action space
 # (9-dim joint velocities, true task reward) regularised toward a single-step Gaussian behaviour-
 # cloning prior p(a|s) fitted to the expert data, target divergence delta = 1. No skill env wrapper.
 # n_timesteps counts ENV steps (one action = one env step): 1.5M = SkiP's budget.

@@ -1,4 +1,4 @@
-# Preference-based reward learning over skills (SkiP's skill execution; algorithm-notes sections 5-6).
+# Preference-based reward learning over skills (SkiP's skill execution; docs/design.md sections 7-8).
 # Not a zoo config of its own: `sb3-skip train --reward preferences --teacher T --label-budget N`
 # merges these settings into the algorithm's packaged entry (sac.yml, tqc.yml, td3.yml, atomic_sac.yml, flat_sac.yml): it adds
 #   env_wrapper: ... + sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper (learned reward only)

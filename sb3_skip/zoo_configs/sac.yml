@@ -1,4 +1,4 @@
-# SkiP's prior-regularised SAC in skill space (algorithm-notes section 4; `sb3-skip train --algo sac`).
+# SkiP's prior-regularised SAC in skill space (docs/design.md section 6; `sb3-skip train --algo sac`).
 # n_timesteps counts SKILL steps (one skill = 10 env steps): 150,000 = 1.5M env steps (SkiP's budget).
 # `sb3-skip train` fills `skills` (the env wrapper's and, for sac, the algorithm's) from --skills;
 # null = the embedded default skills. Usable directly too:
