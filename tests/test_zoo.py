@@ -56,3 +56,22 @@ def test_train_refuses_unknown_algorithms_and_envs(tmp_path, capsys):
     assert "no entry for CartPole-v1" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # unknown options are passed through only by `train`
         main(["collect", "--bogus"])
+
+
+def test_any_ordered_subtask_list_trains_from_the_command_line(tmp_path):
+    from sb3_skip.zoo.train import CONFIG_DIR, resolve_config
+
+    for algo in sorted(p.stem for p in CONFIG_DIR.glob("*.yml") if p.stem != "preferences"):
+        if algo == "flat_sac":
+            continue  # needs a flat prior checkpoint (its own test)
+        assert "KitchenTask-v0" in resolve_config(algo, "KitchenTask-v0", None, tmp_path).read_text()
+    command = [
+        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenTask-v0",
+        "--env-kwargs", "subtasks:['light switch','slide cabinet']", "-n", "30", "-f", str(tmp_path), "--seed", "0",
+        "--eval-freq", "20", "--eval-episodes", "1", "-params", "learning_starts:10", "buffer_size:500", "batch_size:16",
+    ]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
+    assert result.returncode == 0, result.stderr[-3000:]
+    config = (tmp_path / "sac" / "KitchenTask-v0_1" / "KitchenTask-v0" / "args.yml").read_text()
+    assert "light switch" in config and "slide cabinet" in config

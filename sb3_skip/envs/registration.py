@@ -6,6 +6,8 @@ from sb3_skip.envs.kitchen import TASKS
 
 #: Generic id: ``gym.make("KitchenTask-v0", subtasks=[...], max_episode_steps=...)``.
 GENERIC_ENV_ID = "KitchenTask-v0"
+#: Its default horizon (env steps), as :func:`~sb3_skip.envs.kitchen.make_kitchen_task` uses for a custom list.
+GENERIC_HORIZON = 280
 
 
 def register_kitchen_tasks() -> None:
@@ -19,4 +21,4 @@ def register_kitchen_tasks() -> None:
                 kwargs={"subtasks": task.subtasks},
             )
     if GENERIC_ENV_ID not in gym.registry:
-        gym.register(id=GENERIC_ENV_ID, entry_point="sb3_skip.envs.kitchen:KitchenTaskEnv", max_episode_steps=280)
+        gym.register(id=GENERIC_ENV_ID, entry_point="sb3_skip.envs.kitchen:KitchenTaskEnv", max_episode_steps=GENERIC_HORIZON)

@@ -36,6 +36,9 @@ from typing import Any, Iterator, NamedTuple, Sequence
 
 import yaml
 
+from sb3_skip.envs.kitchen import TASKS
+from sb3_skip.envs.registration import GENERIC_ENV_ID, GENERIC_HORIZON
+
 #: The packaged RL Zoo hyperparameter files (also reachable as the repository's zoo_configs/).
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "zoo_configs"
 #: Packaged files that are not one algorithm's hyperparameters.
@@ -254,9 +257,15 @@ def resolve_config(
         raise ValueError(f"No packaged hyperparameters for --algo {algo}; available: {available}.")
     with open(source) as f:
         configs = yaml.load(f, Loader=yaml.UnsafeLoader)
-    if env_id not in configs:
+    if env_id == GENERIC_ENV_ID and env_id not in configs:
+        # Any ordered subtask list (``--env-kwargs "subtasks:[...]"``) trains with the settings of the
+        # packaged task whose horizon the generic id has (280 env steps).
+        env_id_of_settings = next(t.env_id for t in TASKS.values() if t.horizon == GENERIC_HORIZON)
+    else:
+        env_id_of_settings = env_id
+    if env_id_of_settings not in configs:
         raise ValueError(f"{source.name} has no entry for {env_id}; available: {sorted(configs)}.")
-    entry = dict(configs[env_id])
+    entry = dict(configs[env_id_of_settings])
     if skills is not None:
         skills = str(Path(skills).resolve())
         if not Path(skills).is_file():
