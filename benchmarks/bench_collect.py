@@ -5,7 +5,7 @@ Usage: python benchmarks/bench_collect.py [--expert 24] [--random 24]
 Both runs happen in this process one after the other and produce identical episodes (seeds do
 not depend on the worker count), so the ratio is the parallel speed-up. The full default dataset
 is timed with the CLI instead:
-``/usr/bin/time -v sb3-skip collect --out data/kitchen-noisy-v0`` (see README, Benchmarks).
+``/usr/bin/time -v sb3-skip collect --out data/kitchen-noisy-v0`` (see docs/benchmarks.md, Collection).
 """
 
 from __future__ import annotations
