@@ -13,7 +13,7 @@ from stable_baselines3 import SAC
 
 from sb3_skip.algos.behaviour_cloning import BehaviourCloningCallback, deterministic_action_mse, pretrain_actor
 from sb3_skip.data.dataset import write_dataset
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.preferences import PreferenceCallback, PreferenceRewardWrapper
 from sb3_skip.zoo.train import resolve_config
 

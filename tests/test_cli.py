@@ -10,7 +10,7 @@ import pytest
 
 from sb3_skip.cli.main import main
 from sb3_skip.data.dataset import write_dataset
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 
 DEFAULTS = {
     "n_expert": 601,

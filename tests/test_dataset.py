@@ -10,7 +10,7 @@ from minari.data_collector import EpisodeBuffer
 from minari.dataset._storages.hdf5_storage import HDF5Storage
 
 from sb3_skip.data.dataset import load_offline_dataset, write_dataset
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import SUBTASK_GOALS
 
 # Synthetic datasets built here with Minari directly: its "no author / permalink" warnings are noise.

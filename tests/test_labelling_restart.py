@@ -15,7 +15,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from sb3_skip.data.dataset import load_offline_dataset, write_dataset
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.feedback.labels import TrajectoryLabelStore
 from sb3_skip.feedback.teachers import SourceTeacher
 from sb3_skip.labelling.app import create_app

@@ -27,7 +27,7 @@ import numpy as np
 import torch as th
 
 from sb3_skip.data.collect import DEMO_ACTION_NOISE
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv, subtasks_done, validate_subtasks
 from sb3_skip.skills.execution import SkillDecoder
 

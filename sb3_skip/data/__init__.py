@@ -1,5 +1,5 @@
 """Offline data: recorded episodes, scripted collection and Minari datasets."""
 
-from sb3_skip.data.episode import SOURCES, EpisodeRecord
+from sb3_skip.envs.episode import SOURCES, EpisodeRecord
 
 __all__ = ["SOURCES", "EpisodeRecord"]

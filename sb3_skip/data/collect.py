@@ -17,8 +17,8 @@ from typing import Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from sb3_skip.data.episode import EpisodeRecord
-from sb3_skip.data.recording import EpisodeRecorder
+from sb3_skip.envs.episode import EpisodeRecord
+from sb3_skip.envs.recording import EpisodeRecorder
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv
 
 #: Standard deviation of the action noise in expert demonstrations ("small action noise").

@@ -47,7 +47,7 @@ from gymnasium import spaces
 from minari.data_collector import EpisodeBuffer
 from minari.storage.datasets_root_dir import get_dataset_path
 
-from sb3_skip.data.episode import SOURCES, EpisodeRecord
+from sb3_skip.envs.episode import SOURCES, EpisodeRecord
 from sb3_skip.envs.kitchen import (
     ACTION_DIM,
     COMPLETION_THRESHOLD,

@@ -7,8 +7,8 @@ from typing import Iterator, Mapping, Sequence
 import gymnasium as gym
 import numpy as np
 
-from sb3_skip.data.episode import EpisodeRecord
-from sb3_skip.data.recording import EpisodeRecorder
+from sb3_skip.envs.episode import EpisodeRecord
+from sb3_skip.envs.recording import EpisodeRecorder
 from sb3_skip.envs.kitchen import SUBTASKS, validate_subtasks
 from sb3_skip.experts.motion import ExpertStyle, MotionContext
 from sb3_skip.experts.recipes import RECIPES

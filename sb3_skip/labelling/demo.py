@@ -37,7 +37,7 @@ def _segment(name: str, observations: np.ndarray, start: int):
 
 def demo_episodes(seed: int = 0):
     """A scripted demonstration (microwave, kettle) and a random-action episode, as EpisodeRecords."""
-    from sb3_skip.data.recording import EpisodeRecorder
+    from sb3_skip.envs.recording import EpisodeRecorder
     from sb3_skip.envs.kitchen import KitchenTaskEnv
     from sb3_skip.experts import rollout_expert
 

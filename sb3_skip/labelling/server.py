@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sys
 import threading
 import time
 from pathlib import Path
@@ -112,7 +111,7 @@ class ServerThread:
     def url(self) -> str:
         return f"http://{self.host}:{self.port}/"
 
-    def __enter__(self) -> "ServerThread":
+    def __enter__(self) -> ServerThread:
         self.thread.start()
         deadline = time.monotonic() + 30
         while not self.server.started:
@@ -125,13 +124,3 @@ class ServerThread:
     def __exit__(self, *exc: Any) -> None:
         self.server.should_exit = True
         self.thread.join(10)
-
-
-def main() -> None:  # ``python -m sb3_skip.labelling.server`` = ``sb3-skip label``
-    from sb3_skip.cli.main import main as cli
-
-    sys.exit(cli(["label", *sys.argv[1:]]))
-
-
-if __name__ == "__main__":
-    main()

@@ -19,30 +19,53 @@ One idea per module:
 - :mod:`.sparse_reward`: the ablation's state queries, scripted teacher, store table, wrapper and callback
 """
 
-from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buffer
-from sb3_skip.preferences.query import SAMPLING_SCHEMES, Query, select_queries
-from sb3_skip.preferences.reward_model import LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
-from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
-from sb3_skip.preferences.segments import Episode, EpisodeCollector, Segment, SegmentBuffer, kitchen_sim_state_from_obs
-from sb3_skip.preferences.sparse_reward import (
-    STAGE_TEACHERS,
-    ScriptedStageTeacher,
-    SparseRewardCallback,
-    SparseRewardWrapper,
-    StateQuery,
-    StateQueryStore,
-    sample_state_queries,
-)
-from sb3_skip.preferences.store import PreferenceStore, StoredQuery
-from sb3_skip.preferences.subtask_classifier import SubtaskClassifier, SubtaskLabels
-from sb3_skip.preferences.teachers import (
-    TEACHER_NAMES,
-    TEACHER_PRESETS,
-    HumanTeacher,
-    PreferenceTeacher,
-    ScriptedPreferenceTeacher,
-    make_teacher,
-)
+import importlib
+
+#: Public names and their modules, imported on first access: the store and segments (all the
+#: labelling app needs) load without torch.
+_LAZY = {
+    "PreferenceCallback": "sb3_skip.preferences.callback",
+    "relabel_replay_buffer": "sb3_skip.preferences.callback",
+    "SAMPLING_SCHEMES": "sb3_skip.preferences.query",
+    "Query": "sb3_skip.preferences.query",
+    "select_queries": "sb3_skip.preferences.query",
+    "LearnedReward": "sb3_skip.preferences.reward_model",
+    "PreferenceLabels": "sb3_skip.preferences.reward_model",
+    "RewardEnsemble": "sb3_skip.preferences.reward_model",
+    "TrainResult": "sb3_skip.preferences.reward_model",
+    "PreferenceRewardWrapper": "sb3_skip.preferences.reward_wrapper",
+    "Episode": "sb3_skip.preferences.segments",
+    "EpisodeCollector": "sb3_skip.preferences.segments",
+    "Segment": "sb3_skip.preferences.segments",
+    "SegmentBuffer": "sb3_skip.preferences.segments",
+    "kitchen_sim_state_from_obs": "sb3_skip.preferences.segments",
+    "STAGE_TEACHERS": "sb3_skip.preferences.sparse_reward",
+    "ScriptedStageTeacher": "sb3_skip.preferences.sparse_reward",
+    "SparseRewardCallback": "sb3_skip.preferences.sparse_reward",
+    "SparseRewardWrapper": "sb3_skip.preferences.sparse_reward",
+    "StateQuery": "sb3_skip.preferences.sparse_reward",
+    "StateQueryStore": "sb3_skip.preferences.sparse_reward",
+    "sample_state_queries": "sb3_skip.preferences.sparse_reward",
+    "PreferenceStore": "sb3_skip.preferences.store",
+    "StoredQuery": "sb3_skip.preferences.store",
+    "SubtaskClassifier": "sb3_skip.preferences.subtask_classifier",
+    "SubtaskLabels": "sb3_skip.preferences.subtask_classifier",
+    "TEACHER_NAMES": "sb3_skip.preferences.teachers",
+    "TEACHER_PRESETS": "sb3_skip.preferences.teachers",
+    "HumanTeacher": "sb3_skip.preferences.teachers",
+    "PreferenceTeacher": "sb3_skip.preferences.teachers",
+    "ScriptedPreferenceTeacher": "sb3_skip.preferences.teachers",
+    "make_teacher": "sb3_skip.preferences.teachers",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'sb3_skip.preferences' has no attribute {name!r}")
+
 
 __all__ = [
     "SAMPLING_SCHEMES",

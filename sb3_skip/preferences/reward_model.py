@@ -22,9 +22,8 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_skip.preferences._io import atomic_torch_save, torch_load
+from sb3_skip.preferences.store import LABEL_VALUES, check_label  # noqa: F401  (LABEL_VALUES: part of this module's API)
 
-#: The labels a preference can have: seg0 preferred, equal, seg1 preferred.
-LABEL_VALUES: tuple[float, ...] = (0.0, 0.5, 1.0)
 #: Rows per forward pass when predicting large batches (a replay buffer).
 PREDICT_CHUNK = 65536
 
@@ -37,6 +36,11 @@ def hidden_layers(in_dim: int, hidden: int = 256, n_layers: int = 3) -> list[nn.
         layers += [nn.Linear(width, hidden), nn.LeakyReLU()]
         width = hidden
     return layers
+
+
+def reward_mlp(in_dim: int, hidden: int = 256, n_layers: int = 3) -> nn.Sequential:
+    """One member: ``n_layers`` hidden layers of ``hidden`` units with LeakyReLU, tanh output."""
+    return nn.Sequential(*hidden_layers(in_dim, hidden, n_layers), nn.Linear(hidden, 1), nn.Tanh())
 
 
 def reward_mlp(in_dim: int, hidden: int = 256, n_layers: int = 3) -> nn.Sequential:

@@ -21,8 +21,21 @@ from dataclasses import dataclass
 from typing import Any, Iterable
 
 from sb3_skip.database import SQLiteStore
-from sb3_skip.preferences.reward_model import check_label
 from sb3_skip.preferences.segments import Segment
+
+#: The labels a preference can have: seg0 preferred, equal, seg1 preferred.
+LABEL_VALUES: tuple[float, ...] = (0.0, 0.5, 1.0)
+
+
+def check_label(label: float) -> float:
+    """A preference label as a float in :data:`LABEL_VALUES`, or a ``ValueError``."""
+    try:
+        value = float(label)
+    except (TypeError, ValueError):
+        raise ValueError(f"A preference label must be one of {LABEL_VALUES}, got {label!r}.") from None
+    if value not in LABEL_VALUES:
+        raise ValueError(f"A preference label must be one of {LABEL_VALUES}, got {label!r}.")
+    return value
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS preference_queries (

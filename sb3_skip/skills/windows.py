@@ -8,7 +8,7 @@ from typing import Sequence
 import numpy as np
 import torch as th
 
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Record a kitchen episode step by step into an :class:`~sb3_skip.data.episode.EpisodeRecord`."""
+"""Record a kitchen episode step by step into an :class:`~sb3_skip.envs.episode.EpisodeRecord`."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from sb3_skip.data.episode import EpisodeRecord
+from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import ACTION_DIM, subtasks_done
 
 
