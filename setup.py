@@ -49,6 +49,8 @@ setup(
             # Debian's chromium, installed by .ci/run; Playwright's own browsers are not needed).
             "httpx",
             "playwright",
+            # Lint and format check of .ci/run; pinned, since the formatter's output moves between versions.
+            "ruff==0.17.7",
         ],
         # `sb3-skip benchmark --ray-address ...`: the grid on a Ray cluster.
         "ray": ["ray>=2.9"],

@@ -61,22 +61,41 @@ def main() -> None:
         for seed in args.seeds:
             for inputs in CLASSIFIER_INPUTS:
                 # The extraction's own first phase (labels, classifier, its accuracy), nothing after it.
-                extractor = SkillExtractor(ExtractionConfig(
-                    dataset=args.dataset, out=str(Path(folder) / f"{inputs}-{seed}.pt"), seed=seed,
-                    label_fraction=args.label_fraction, classifier_steps=args.steps, classifier_input=inputs, progress=False,
-                ))
+                extractor = SkillExtractor(
+                    ExtractionConfig(
+                        dataset=args.dataset,
+                        out=str(Path(folder) / f"{inputs}-{seed}.pt"),
+                        seed=seed,
+                        label_fraction=args.label_fraction,
+                        classifier_steps=args.steps,
+                        classifier_input=inputs,
+                        progress=False,
+                    )
+                )
                 extractor.train_classifier()
-                row = {"inputs": inputs, "seed": seed, "labels": sum(extractor.metrics["labels"].values()),
-                       "trajectory_accuracy": extractor.metrics["classifier_accuracy_unlabelled"]}
+                row = {
+                    "inputs": inputs,
+                    "seed": seed,
+                    "labels": sum(extractor.metrics["labels"].values()),
+                    "trajectory_accuracy": extractor.metrics["classifier_accuracy_unlabelled"],
+                }
                 row.update(window_weights_of_unlabelled(extractor))
                 rows.append(row)
-                print(f"seed {seed} {inputs:<8} ({row['labels']} labels): trajectory accuracy "
-                      f"{row['trajectory_accuracy']:.4f}; random windows mean w {row['random_mean_weight']:.4f}, "
-                      f"{row['random_share_above_half']:.2%} above 0.5; expert windows mean w {row['expert_mean_weight']:.4f}, "
-                      f"{row['expert_share_below_half']:.2%} below 0.5; random share of all weight {row['random_share_of_weight']:.4f}",
-                      flush=True)
+                print(
+                    f"seed {seed} {inputs:<8} ({row['labels']} labels): trajectory accuracy "
+                    f"{row['trajectory_accuracy']:.4f}; random windows mean w {row['random_mean_weight']:.4f}, "
+                    f"{row['random_share_above_half']:.2%} above 0.5; expert windows mean w {row['expert_mean_weight']:.4f}, "
+                    f"{row['expert_share_below_half']:.2%} below 0.5; random share of all weight {row['random_share_of_weight']:.4f}",
+                    flush=True,
+                )
     print("\nmean over seeds")
-    keys = ("trajectory_accuracy", "random_mean_weight", "random_share_above_half", "expert_mean_weight", "random_share_of_weight")
+    keys = (
+        "trajectory_accuracy",
+        "random_mean_weight",
+        "random_share_above_half",
+        "expert_mean_weight",
+        "random_share_of_weight",
+    )
     print(f"{'inputs':<8} " + " ".join(f"{k:>24}" for k in keys))
     for inputs in CLASSIFIER_INPUTS:
         chosen = [r for r in rows if r["inputs"] == inputs]

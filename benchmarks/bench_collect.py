@@ -31,8 +31,10 @@ def main() -> None:
         records = collect_episodes(args.expert, args.random, workers=workers, seed=args.seed, progress=False)
         timings[workers] = time.perf_counter() - start
         steps = sum(len(r) for r in records)
-        print(f"{workers} worker(s): {args.expert} expert + {args.random} random episodes, {steps} steps in "
-              f"{timings[workers]:.1f} s ({steps / timings[workers]:.0f} steps/s)")
+        print(
+            f"{workers} worker(s): {args.expert} expert + {args.random} random episodes, {steps} steps in "
+            f"{timings[workers]:.1f} s ({steps / timings[workers]:.0f} steps/s)"
+        )
     print(f"speed-up with 2 workers: {timings[1] / timings[2]:.2f}x")
 
 

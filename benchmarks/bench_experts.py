@@ -20,8 +20,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.data.collect import DEMO_STEPS_PER_SUBTASK  # noqa: E402
+from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.experts import rollout_expert, sample_subtask_sequence  # noqa: E402
 
 _ENV = None
@@ -76,7 +76,9 @@ def main() -> None:
             "median_steps_to_complete": float(np.median(to_complete)) if to_complete else None,
         }
         median_done = f"{summary[kind]['median_steps_to_complete']:.0f}" if to_complete else "-"
-        print(f"{label:<30} {wins:>4}/{len(rows):<4} {wins / len(rows):>6.0%} {summary[kind]['median_steps']:>13.0f} {median_done:>25}")
+        print(
+            f"{label:<30} {wins:>4}/{len(rows):<4} {wins / len(rows):>6.0%} {summary[kind]['median_steps']:>13.0f} {median_done:>25}"
+        )
     failed = [(r["kind"], r["seed"], r["subtasks"]) for r in results if not r["success"]]
     if failed:
         print("failed runs:", failed)

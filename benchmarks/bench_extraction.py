@@ -84,16 +84,30 @@ def reconstruction_error(checkpoint: SkillCheckpoint, sampler: WindowSampler) ->
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--skills", nargs="+", default=[], help="NAME=CHECKPOINT pairs")
-    parser.add_argument("--merge", nargs="+", default=[], metavar="JSON[@OLD=NEW,...]",
-                        help="earlier --out files to report together with (or, without --skills, instead of) new runs, "
-                        "with the same --episodes and --heldout; @OLD=NEW renames group OLD of that file")
+    parser.add_argument(
+        "--merge",
+        nargs="+",
+        default=[],
+        metavar="JSON[@OLD=NEW,...]",
+        help="earlier --out files to report together with (or, without --skills, instead of) new runs, "
+        "with the same --episodes and --heldout; @OLD=NEW renames group OLD of that file",
+    )
     parser.add_argument("--episodes", type=int, default=50)
     parser.add_argument("--heldout", type=int, default=30, help="fresh expert demonstrations for (a)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--compare", nargs="+", default=[], metavar="A,B",
-                        help="group pairs to test across runs: does A complete more subtasks (and reconstruct better) than B?")
-    parser.add_argument("--fidelity-demos", type=int, default=0,
-                        help="also measure skill fidelity of the new --skills on this many fresh demonstrations per subtask")
+    parser.add_argument(
+        "--compare",
+        nargs="+",
+        default=[],
+        metavar="A,B",
+        help="group pairs to test across runs: does A complete more subtasks (and reconstruct better) than B?",
+    )
+    parser.add_argument(
+        "--fidelity-demos",
+        type=int,
+        default=0,
+        help="also measure skill fidelity of the new --skills on this many fresh demonstrations per subtask",
+    )
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     if not args.skills and not args.merge:
@@ -121,8 +135,18 @@ def main() -> None:
         print_fidelity(fidelity)
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"args": vars(args), "summary": summary, "groups": groups, "comparisons": comparisons,
-                       "rollouts": rollouts, "fidelity": fidelity}, f, indent=1)
+            json.dump(
+                {
+                    "args": vars(args),
+                    "summary": summary,
+                    "groups": groups,
+                    "comparisons": comparisons,
+                    "rollouts": rollouts,
+                    "fidelity": fidelity,
+                },
+                f,
+                indent=1,
+            )
 
 
 def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict, list]:
@@ -134,8 +158,10 @@ def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict,
         with open(path) as f:
             earlier = _renamed(json.load(f), rename)
         if (earlier["args"]["episodes"], earlier["args"]["heldout"]) != (episodes, heldout):
-            raise SystemExit(f"{path} used --episodes {earlier['args']['episodes']} --heldout {earlier['args']['heldout']}; "
-                             f"merge only results of --episodes {episodes} --heldout {heldout}.")
+            raise SystemExit(
+                f"{path} used --episodes {earlier['args']['episodes']} --heldout {earlier['args']['heldout']}; "
+                f"merge only results of --episodes {episodes} --heldout {heldout}."
+            )
         twice = sorted(set(summary) & set(earlier["summary"]))
         if twice:
             raise SystemExit(f"{path} repeats {', '.join(twice)}: rename its groups with {path}@OLD=NEW.")
@@ -146,6 +172,7 @@ def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict,
 
 def _renamed(results: dict, rename: dict[str, str]) -> dict:
     """``results`` with every ``GROUP:RUN`` (or bare) name whose group is in ``rename`` renamed."""
+
     def name(old: str) -> str:
         group, sep, run = old.partition(":")
         return rename.get(group, group) + sep + run
@@ -180,34 +207,44 @@ def evaluate(skills: dict[str, str], args: argparse.Namespace) -> tuple[dict, li
             "object_displacement": float(np.mean([r["displacement"] for r in rows])),
             "episodes_completing_each_subtask": per_subtask,
         }
-    print(f"{len(heldout)} held-out demonstrations ({sampler.num_windows.sum()} windows), "
-          f"{args.episodes} prior-skill episodes per model, {time.perf_counter() - start:.0f} s")
+    print(
+        f"{len(heldout)} held-out demonstrations ({sampler.num_windows.sum()} windows), "
+        f"{args.episodes} prior-skill episodes per model, {time.perf_counter() - start:.0f} s"
+    )
     return summary, rollouts
 
 
 def print_report(summary: dict, groups: dict, comparisons: list[dict]) -> None:
     width = max([10] + [len(name) for name in summary])
-    print(f"{'skills':<{width}} {'held-out recon MSE':>19} {'subtasks/episode (s.e.)':>24} {'episodes >=1':>13} {'object displacement':>20}")
+    print(
+        f"{'skills':<{width}} {'held-out recon MSE':>19} {'subtasks/episode (s.e.)':>24} {'episodes >=1':>13} {'object displacement':>20}"
+    )
     for name, row in summary.items():
         per_episode = f"{row['subtasks_per_episode']:.2f} ({row['subtasks_per_episode_se']:.2f})"
-        print(f"{name:<{width}} {row['heldout_reconstruction_mse']:>19.4f} {per_episode:>24} "
-              f"{row['episodes_with_a_subtask']:>13.0%} {row['object_displacement']:>20.3f}")
+        print(
+            f"{name:<{width}} {row['heldout_reconstruction_mse']:>19.4f} {per_episode:>24} "
+            f"{row['episodes_with_a_subtask']:>13.0%} {row['object_displacement']:>20.3f}"
+        )
     for name, row in summary.items():
         print(f"{name}: episodes completing each subtask: {row['episodes_completing_each_subtask']}")
     if groups:
         print("\nper group (mean over runs, standard error across runs in brackets)")
         print(f"{'group':<{width}} {'runs':>5} {'held-out recon MSE':>22} {'subtasks/episode':>18} {'episodes >=1':>18}")
         for group, row in groups.items():
-            cells = [f"{row[k]:.{d}f} ({row[k + '_se']:.{d}f})" for k, d in
-                     (("heldout_reconstruction_mse", 4), ("subtasks_per_episode", 2), ("episodes_with_a_subtask", 2))]
+            cells = [
+                f"{row[k]:.{d}f} ({row[k + '_se']:.{d}f})"
+                for k, d in (("heldout_reconstruction_mse", 4), ("subtasks_per_episode", 2), ("episodes_with_a_subtask", 2))
+            ]
             print(f"{group:<{width}} {row['runs']:>5} {cells[0]:>22} {cells[1]:>18} {cells[2]:>18}")
     if comparisons:
         print("\nacross runs: A beats B in what share of (run of A, run of B) pairs; one-sided permutation p-value")
     for c in comparisons:
         s, r = c["subtasks_per_episode"], c["reconstruction"]
-        print(f"{c['a']} vs {c['b']} ({s['runs'][0]} vs {s['runs'][1]} runs): subtasks/episode {s['difference']:+.2f}, "
-              f"A higher in {s['superiority']:.0%} of pairs, p = {s['p_value']:.4f}; held-out recon MSE "
-              f"{-r['difference']:+.4f}, A lower in {r['superiority']:.0%} of pairs, p = {r['p_value']:.4f}")
+        print(
+            f"{c['a']} vs {c['b']} ({s['runs'][0]} vs {s['runs'][1]} runs): subtasks/episode {s['difference']:+.2f}, "
+            f"A higher in {s['superiority']:.0%} of pairs, p = {s['p_value']:.4f}; held-out recon MSE "
+            f"{-r['difference']:+.4f}, A lower in {r['superiority']:.0%} of pairs, p = {r['p_value']:.4f}"
+        )
 
 
 def group_members(summary: dict) -> dict[str, list[dict]]:
@@ -224,8 +261,10 @@ def compare_problem(pairs: list[list[str]], names: list[str]) -> str | None:
     runs = {group: len(rows) for group, rows in group_members(dict.fromkeys(names)).items()}
     for pair in pairs:
         if len(pair) != 2 or any(runs.get(g, 0) < 2 for g in pair):
-            return (f"--compare takes A,B with two groups of >= 2 runs each; got {','.join(pair)!r} "
-                    f"(groups with >= 2 runs: {', '.join(g for g, n in runs.items() if n >= 2) or 'none'}).")
+            return (
+                f"--compare takes A,B with two groups of >= 2 runs each; got {','.join(pair)!r} "
+                f"(groups with >= 2 runs: {', '.join(g for g, n in runs.items() if n >= 2) or 'none'})."
+            )
     return None
 
 

@@ -93,11 +93,23 @@ def print_fidelity(results: dict) -> None:
     print("\n(b) one skill from each window's recorded start: end-effector error, cm, median / 90th percentile")
     print(f"{'subtask':<16}{head}")
     for s in SUBTASKS:
-        row(s, [f"{r['subtasks'][s]['ee_error_cm_median']:.2f} / {r['subtasks'][s]['ee_error_cm_p90']:.2f}" for r in results.values()])
+        row(
+            s,
+            [
+                f"{r['subtasks'][s]['ee_error_cm_median']:.2f} / {r['subtasks'][s]['ee_error_cm_p90']:.2f}"
+                for r in results.values()
+            ],
+        )
     print("\n(b) gripper-opening error, cm, median / 90th percentile")
     print(f"{'subtask':<16}{head}")
     for s in SUBTASKS:
-        row(s, [f"{r['subtasks'][s]['grip_error_cm_median']:.2f} / {r['subtasks'][s]['grip_error_cm_p90']:.2f}" for r in results.values()])
+        row(
+            s,
+            [
+                f"{r['subtasks'][s]['grip_error_cm_median']:.2f} / {r['subtasks'][s]['grip_error_cm_p90']:.2f}"
+                for r in results.values()
+            ],
+        )
     if any(r["tasks"] for r in results.values()):
         print("\n(c) prior rollouts (no RL): ordered subtasks per episode [episodes doing each subtask, any order]")
         print(f"{'task':<16}{head}")
@@ -105,8 +117,14 @@ def print_fidelity(results: dict) -> None:
             cells = []
             for r in results.values():
                 x = r["tasks"].get(t)
-                cells.append("-" if x is None else f"{x['ordered_subtasks_per_episode']:.2f} " + "[" + " ".join(
-                    str(v) for v in x["episodes_completing_each_subtask"].values()) + f"]/{x['episodes']}")
+                cells.append(
+                    "-"
+                    if x is None
+                    else f"{x['ordered_subtasks_per_episode']:.2f} "
+                    + "["
+                    + " ".join(str(v) for v in x["episodes_completing_each_subtask"].values())
+                    + f"]/{x['episodes']}"
+                )
             row(f"{t} ({', '.join(TASKS[t].subtasks)})"[:15], cells)
 
 
@@ -124,11 +142,15 @@ def main() -> None:
     if missing:
         parser.error(f"no such checkpoint: {', '.join(missing)}")
     if args.dataset:
-        fidelity.check_seeds_unused([s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset))
+        fidelity.check_seeds_unused(
+            [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset)
+        )
     start = time.perf_counter()
     results = evaluate_fidelity(skills, args.demos, args.episodes, args.workers)
-    print(f"{args.demos} fresh demonstrations per subtask, {args.episodes} prior episodes per task, "
-          f"{time.perf_counter() - start:.0f} s\n")
+    print(
+        f"{args.demos} fresh demonstrations per subtask, {args.episodes} prior episodes per task, "
+        f"{time.perf_counter() - start:.0f} s\n"
+    )
     print_fidelity(results)
     if args.out:
         with open(args.out, "w") as f:

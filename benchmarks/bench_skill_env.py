@@ -81,8 +81,10 @@ def main() -> None:
         raw_rates.append(rate(raw, args.skill_steps * horizon, rng))
         skill_rates.append(rate(skills, args.skill_steps, rng) * horizon)
     raw_rate, skill_rate = float(np.median(raw_rates)), float(np.median(skill_rates))
-    print(f"1. env steps/s, median of {args.rounds} rounds: raw task env {raw_rate:.0f}, "
-          f"skill env x H {skill_rate:.0f}, ratio {skill_rate / raw_rate:.3f}")
+    print(
+        f"1. env steps/s, median of {args.rounds} rounds: raw task env {raw_rate:.0f}, "
+        f"skill env x H {skill_rate:.0f}, ratio {skill_rate / raw_rate:.3f}"
+    )
 
     for name, make, steps in (("skill", skill_env, args.skill_steps), ("raw", raw_env, args.skill_steps * horizon)):
         single = DummyVecEnv([make])
@@ -93,15 +95,31 @@ def main() -> None:
             two.append(vec_rate(double, 2 * steps))
         double.close()
         label = "skill steps/s" if name == "skill" else "   raw env steps/s (reference)"
-        print(f"2. {label}: 1 env {np.median(one):.1f}, 2-env SubprocVecEnv {np.median(two):.1f}, "
-              f"speed-up {np.median(two) / np.median(one):.2f}x")
+        print(
+            f"2. {label}: 1 env {np.median(one):.1f}, 2-env SubprocVecEnv {np.median(two):.1f}, "
+            f"speed-up {np.median(two) / np.median(one):.2f}x"
+        )
 
     env = skill_env()
-    prior_sac = PriorSAC("PriorSACPolicy", env, learning_starts=300, buffer_size=2000, seed=0, verbose=0,
-                         policy_kwargs=dict(net_arch=dict(pi=[], qf=[256] * 6), activation_fn=th.nn.LeakyReLU))
+    prior_sac = PriorSAC(
+        "PriorSACPolicy",
+        env,
+        learning_starts=300,
+        buffer_size=2000,
+        seed=0,
+        verbose=0,
+        policy_kwargs=dict(net_arch=dict(pi=[], qf=[256] * 6), activation_fn=th.nn.LeakyReLU),
+    )
     # SB3's SAC with the same critics and an actor of the prior's size (7 hidden layers of 128).
-    sac = SAC("MlpPolicy", env, learning_starts=300, buffer_size=2000, seed=0, verbose=0,
-              policy_kwargs=dict(net_arch=dict(pi=[128] * 7, qf=[256] * 6), activation_fn=th.nn.LeakyReLU))
+    sac = SAC(
+        "MlpPolicy",
+        env,
+        learning_starts=300,
+        buffer_size=2000,
+        seed=0,
+        verbose=0,
+        policy_kwargs=dict(net_arch=dict(pi=[128] * 7, qf=[256] * 6), activation_fn=th.nn.LeakyReLU),
+    )
     for model in (prior_sac, sac):
         model.learn(total_timesteps=model.learning_starts + 1)  # fills the buffer, sets up the logger
     prior_rates, sac_rates = [], []
@@ -109,8 +127,10 @@ def main() -> None:
         prior_rates.append(gradient_rate(prior_sac, args.gradient_steps // args.rounds))
         sac_rates.append(gradient_rate(sac, args.gradient_steps // args.rounds))
     prior_rate, sac_rate = float(np.median(prior_rates)), float(np.median(sac_rates))
-    print(f"3. gradient steps/s (batch 256, 1 thread), median of {args.rounds} rounds: PriorSAC {prior_rate:.1f}, "
-          f"SAC {sac_rate:.1f}, ratio {prior_rate / sac_rate:.3f}")
+    print(
+        f"3. gradient steps/s (batch 256, 1 thread), median of {args.rounds} rounds: PriorSAC {prior_rate:.1f}, "
+        f"SAC {sac_rate:.1f}, ratio {prior_rate / sac_rate:.3f}"
+    )
 
 
 if __name__ == "__main__":

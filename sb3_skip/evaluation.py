@@ -141,15 +141,19 @@ class EvaluationResult:
 
     def table(self, task: str) -> str:
         """The result as a markdown table row with its header (task = the task's short name)."""
-        return "\n".join([
-            "| task | episodes | mean subtasks completed | task success | mean return |",
-            "|---|---|---|---|---|",
-            f"| {task} | {len(self.subtasks)} | {np.mean(self.subtasks):.2f} | {np.mean(self.successes):.0%} | "
-            f"{np.mean(self.returns):.2f} |",
-        ])
+        return "\n".join(
+            [
+                "| task | episodes | mean subtasks completed | task success | mean return |",
+                "|---|---|---|---|---|",
+                f"| {task} | {len(self.subtasks)} | {np.mean(self.subtasks):.2f} | {np.mean(self.successes):.0%} | "
+                f"{np.mean(self.returns):.2f} |",
+            ]
+        )
 
 
-def make_eval_env(env_id: str, skill_space: bool, skills: str | None, render: bool = False) -> tuple[gym.Env, FrameRecorder | None]:
+def make_eval_env(
+    env_id: str, skill_space: bool, skills: str | None, render: bool = False
+) -> tuple[gym.Env, FrameRecorder | None]:
     """The task env as the agent saw it (inside a skill env when it acted in skill space)."""
     kwargs = {"render_mode": "rgb_array", "width": VIDEO_SIZE, "height": VIDEO_SIZE} if render else {}
     env = gym.make(env_id, **kwargs)

@@ -10,14 +10,13 @@ import pytest
 import torch as th
 import yaml
 from stable_baselines3 import SAC
+from test_skill_env import FakeKitchen
 
 from sb3_skip.algos.behaviour_cloning import BehaviourCloningCallback, deterministic_action_mse, pretrain_actor
 from sb3_skip.data.dataset import write_dataset
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.preferences import PreferenceCallback, PreferenceRewardWrapper
 from sb3_skip.zoo.train import resolve_config
-
-from test_skill_env import FakeKitchen
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 ENV = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -31,9 +30,15 @@ def _expert_action(observations: np.ndarray) -> np.ndarray:
 def _record(rng: np.random.Generator, source: str, steps: int = 40) -> EpisodeRecord:
     observations = rng.normal(0, 1, size=(steps + 1, 59))
     actions = _expert_action(observations[:-1]) if source == "expert" else rng.uniform(-1, 1, size=(steps, 9))
-    return EpisodeRecord(observations=observations, actions=actions, rewards=np.zeros(steps), qpos=np.zeros((steps + 1, 30)),
-                         qvel=np.zeros((steps + 1, 29)), source=source,
-                         subtasks_attempted=["microwave"] if source == "expert" else [])
+    return EpisodeRecord(
+        observations=observations,
+        actions=actions,
+        rewards=np.zeros(steps),
+        qpos=np.zeros((steps + 1, 30)),
+        qvel=np.zeros((steps + 1, 29)),
+        source=source,
+        subtasks_attempted=["microwave"] if source == "expert" else [],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -89,12 +94,27 @@ def test_the_callback_clones_only_the_expert_episodes_before_the_first_step(tiny
 def test_atomic_preferences_label_50_step_segments_and_the_buffer_holds_the_learned_reward(tmp_path):
     import sb3_skip  # noqa: F401  (registers the kitchen ids)
 
-    env = PreferenceRewardWrapper(gym.make("KitchenMicrowave-v0", max_episode_steps=40),
-                                  reward_model_path=tmp_path / "reward_model.pt", hidden=32, n_layers=2)
+    env = PreferenceRewardWrapper(
+        gym.make("KitchenMicrowave-v0", max_episode_steps=40),
+        reward_model_path=tmp_path / "reward_model.pt",
+        hidden=32,
+        n_layers=2,
+    )
     assert env.action_space.shape == (9,) and env.reward_model.skill_dim == 9  # r(s, a) over the atomic action
-    callback = PreferenceCallback(teacher="scripted", label_budget=12, query_batch=4, session_every=80, first_session=80,
-                                  segment_length=10, max_epochs=20, state_dir=tmp_path, task="KitchenMicrowave-v0",
-                                  hidden=32, n_layers=2, seed=0)
+    callback = PreferenceCallback(
+        teacher="scripted",
+        label_budget=12,
+        query_batch=4,
+        session_every=80,
+        first_session=80,
+        segment_length=10,
+        max_epochs=20,
+        state_dir=tmp_path,
+        task="KitchenMicrowave-v0",
+        hidden=32,
+        n_layers=2,
+        seed=0,
+    )
     model = _sac(env, learning_starts=1000)  # SAC's updates are not what is tested here
     model.learn(300, callback=callback)
     assert callback.sessions == 3 and callback.queries_asked == 12 and callback.labels_used > 0
@@ -118,8 +138,14 @@ def test_atomic_preferences_label_50_step_segments_and_the_buffer_holds_the_lear
 
 
 def test_the_atomic_entries_resolve_without_the_skill_env(tmp_path, tiny_dataset):
-    path = resolve_config("atomic_sac", "KitchenKettle-v0", None, tmp_path, {"state_dir": tmp_path / "p"},
-                          {"dataset": str(tiny_dataset), "gradient_steps": 50})
+    path = resolve_config(
+        "atomic_sac",
+        "KitchenKettle-v0",
+        None,
+        tmp_path,
+        {"state_dir": tmp_path / "p"},
+        {"dataset": str(tiny_dataset), "gradient_steps": 50},
+    )
     with open(path) as f:
         entry = yaml.load(f, Loader=yaml.UnsafeLoader)["KitchenKettle-v0"]
     assert "SkillEnv" not in str(entry["env_wrapper"]) and "PreferenceRewardWrapper" in str(entry["env_wrapper"])
@@ -137,8 +163,20 @@ def _tiny_checkpoint(tmp_path, dataset, kind):
     from sb3_skip.skills import ExtractionConfig, extract_skills
 
     out = tmp_path / f"{kind}.pt"
-    extract_skills(ExtractionConfig(dataset=str(dataset), out=str(out), kind=kind, expert_only=True, weighting="none",
-                                    steps=20, batch_size=16, checkpoint_freq=10, log_freq=10, progress=False))
+    extract_skills(
+        ExtractionConfig(
+            dataset=str(dataset),
+            out=str(out),
+            kind=kind,
+            expert_only=True,
+            weighting="none",
+            steps=20,
+            batch_size=16,
+            checkpoint_freq=10,
+            log_freq=10,
+            progress=False,
+        )
+    )
     return out
 
 
@@ -149,14 +187,36 @@ def test_flat_sac_without_a_flat_prior_says_how_to_make_one(tmp_path, tiny_datas
     err = capsys.readouterr().err
     assert "needs a flat behaviour-prior checkpoint" in err and "sb3-skip extract --model flat --expert-only" in err
     skills = _tiny_checkpoint(tmp_path, tiny_dataset, "skills")
-    assert main(["train", "--algo", "flat_sac", "--env", "KitchenMicrowave-v0", "--skills", str(skills), "-f", str(tmp_path)]) == 2
+    assert (
+        main(["train", "--algo", "flat_sac", "--env", "KitchenMicrowave-v0", "--skills", str(skills), "-f", str(tmp_path)]) == 2
+    )
     assert "is a skills checkpoint" in capsys.readouterr().err
-    assert main(["train", "--algo", "sac", "--env", "KitchenMicrowave-v0", "--bc-dataset", str(tiny_dataset), "-f", str(tmp_path)]) == 2
+    assert (
+        main(["train", "--algo", "sac", "--env", "KitchenMicrowave-v0", "--bc-dataset", str(tiny_dataset), "-f", str(tmp_path)])
+        == 2
+    )
     assert "apply to algorithms pre-trained by behaviour cloning" in capsys.readouterr().err
-    assert main(["train", "--algo", "atomic_sac", "--env", "KitchenMicrowave-v0", "--reward", "preferences", "-f", str(tmp_path)]) == 2
+    assert (
+        main(["train", "--algo", "atomic_sac", "--env", "KitchenMicrowave-v0", "--reward", "preferences", "-f", str(tmp_path)])
+        == 2
+    )
     assert "pass --bc-dataset" in capsys.readouterr().err
-    assert main(["train", "--algo", "atomic_sac", "--env", "KitchenMicrowave-v0", "--bc-dataset", str(tmp_path / "none"),
-                 "-f", str(tmp_path)]) == 2
+    assert (
+        main(
+            [
+                "train",
+                "--algo",
+                "atomic_sac",
+                "--env",
+                "KitchenMicrowave-v0",
+                "--bc-dataset",
+                str(tmp_path / "none"),
+                "-f",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     assert "No dataset" in capsys.readouterr().err
 
 
@@ -164,9 +224,28 @@ def test_flat_sac_without_a_flat_prior_says_how_to_make_one(tmp_path, tiny_datas
 def test_sb3_skip_train_runs_the_flat_prior_baseline_through_the_zoo(tmp_path, tiny_dataset):
     flat = _tiny_checkpoint(tmp_path, tiny_dataset, "flat")
     command = [
-        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "flat_sac", "--env", "KitchenMicrowave-v0",
-        "--skills", str(flat), "-n", "300", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "-1",
-        "-params", "learning_starts:100", "buffer_size:1000", "batch_size:16",
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "flat_sac",
+        "--env",
+        "KitchenMicrowave-v0",
+        "--skills",
+        str(flat),
+        "-n",
+        "300",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "-params",
+        "learning_starts:100",
+        "buffer_size:1000",
+        "batch_size:16",
     ]
     result = subprocess.run(command, capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=280)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -185,11 +264,42 @@ def test_sb3_skip_train_runs_the_flat_prior_baseline_through_the_zoo(tmp_path, t
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_runs_the_atomic_preferences_baseline_through_the_zoo(tmp_path, tiny_dataset):
     command = [
-        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "atomic_sac", "--env", "KitchenMicrowave-v0",
-        "--reward", "preferences", "--teacher", "scripted", "--label-budget", "4", "--query-batch", "4",
-        "--session-every", "100", "--bc-dataset", str(tiny_dataset), "--bc-steps", "200",
-        "-n", "300", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "-1", "--env-kwargs", "max_episode_steps:50",
-        "-params", "learning_starts:200", "buffer_size:1000", "batch_size:16",
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "atomic_sac",
+        "--env",
+        "KitchenMicrowave-v0",
+        "--reward",
+        "preferences",
+        "--teacher",
+        "scripted",
+        "--label-budget",
+        "4",
+        "--query-batch",
+        "4",
+        "--session-every",
+        "100",
+        "--bc-dataset",
+        str(tiny_dataset),
+        "--bc-steps",
+        "200",
+        "-n",
+        "300",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "--env-kwargs",
+        "max_episode_steps:50",
+        "-params",
+        "learning_starts:200",
+        "buffer_size:1000",
+        "batch_size:16",
     ]
     result = subprocess.run(command, capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=280)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -68,8 +68,16 @@ def _calls(fake) -> list[str]:
 
 
 def _run(tmp_path, fake, **kwargs):
-    return run_benchmark("quick", tmp_path / "results", workers=2, skills_dir=fake["skills_dir"],
-                         env_steps=20_000, command=fake["command"], report=lambda line: None, **kwargs)
+    return run_benchmark(
+        "quick",
+        tmp_path / "results",
+        workers=2,
+        skills_dir=fake["skills_dir"],
+        env_steps=20_000,
+        command=fake["command"],
+        report=lambda line: None,
+        **kwargs,
+    )
 
 
 def test_resume_skips_finished_runs_and_restarts_killed_ones(tmp_path, fake, monkeypatch):
@@ -93,8 +101,14 @@ def test_resume_skips_finished_runs_and_restarts_killed_ones(tmp_path, fake, mon
     _run(tmp_path, fake)
     assert len(_calls(fake)) == 7, "a finished grid runs nothing"
     with pytest.raises(ValueError, match="made with other settings .*env_steps: 20000 there, 30000 now"):
-        run_benchmark("quick", tmp_path / "results", skills_dir=fake["skills_dir"], env_steps=30_000,
-                      command=fake["command"], report=lambda line: None)
+        run_benchmark(
+            "quick",
+            tmp_path / "results",
+            skills_dir=fake["skills_dir"],
+            env_steps=30_000,
+            command=fake["command"],
+            report=lambda line: None,
+        )
 
 
 def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):
@@ -105,8 +119,14 @@ def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = aggregate(ResultsStore(out).results())
     final = {(row["task"], row["method"]): row["success"] for row in table}
-    assert final == {("m", "skip"): 1.0, ("m", "skip-no-feedback"): 0.0, ("m", "oracle"): 1.0,
-                     ("k", "skip"): 1.0, ("k", "skip-no-feedback"): 0.0, ("k", "oracle"): 1.0}
+    assert final == {
+        ("m", "skip"): 1.0,
+        ("m", "skip-no-feedback"): 0.0,
+        ("m", "oracle"): 1.0,
+        ("k", "skip"): 1.0,
+        ("k", "skip-no-feedback"): 0.0,
+        ("k", "oracle"): 1.0,
+    }
     assert len((out / "results.csv").read_text().splitlines()) == 7
     assert len((out / "curves.csv").read_text().splitlines()) == 1 + 6 * 2  # 2 evaluations per 20k-step run
     text = path.read_text()
@@ -163,8 +183,16 @@ def test_bad_grid_input_is_a_clear_error(tmp_path):
 def test_the_grid_runs_on_ray_one_task_per_run(tmp_path, fake):
     ray = pytest.importorskip("ray", reason="the optional Ray extra (pip install -e '.[ray]')")
     try:
-        run_benchmark("quick", tmp_path / "results", ray_address="local", skills_dir=fake["skills_dir"], tasks=["m"],
-                      env_steps=20_000, command=fake["command"], report=lambda line: None)
+        run_benchmark(
+            "quick",
+            tmp_path / "results",
+            ray_address="local",
+            skills_dir=fake["skills_dir"],
+            tasks=["m"],
+            env_steps=20_000,
+            command=fake["command"],
+            report=lambda line: None,
+        )
     finally:
         ray.shutdown()
     assert len(_calls(fake)) == 3

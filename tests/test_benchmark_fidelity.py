@@ -61,8 +61,11 @@ def test_fidelity_of_a_real_checkpoint_and_prior_rollouts(tmp_path, env_and_demo
 
     env, demo = env_and_demo
     dataset = write_dataset([demo, demo], tmp_path / "tiny-fidelity-v0")
-    checkpoint = extract_skills(ExtractionConfig(dataset=str(dataset), out=str(tmp_path / "s.pt"), weighting="none",
-                                                 steps=2, batch_size=4, progress=False))
+    checkpoint = extract_skills(
+        ExtractionConfig(
+            dataset=str(dataset), out=str(tmp_path / "s.pt"), weighting="none", steps=2, batch_size=4, progress=False
+        )
+    )
     decoder = SkillDecoder(checkpoint)
     result = fidelity.subtask_fidelity(decoder, "light switch", [demo], env)
     summary = result.summary()

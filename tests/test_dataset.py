@@ -66,9 +66,7 @@ def _assert_matches(episodes, records) -> None:
 def _minari_dataset(monkeypatch, root, dataset_id, observation_space, action_space, buffers) -> None:
     """Create a Minari dataset under ``root`` (it becomes MINARI_DATASETS_PATH)."""
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
-    minari.create_dataset_from_buffers(
-        dataset_id, buffers, observation_space=observation_space, action_space=action_space
-    )
+    minari.create_dataset_from_buffers(dataset_id, buffers, observation_space=observation_space, action_space=action_space)
 
 
 def _buffer(observations, steps: int, rng: np.random.Generator) -> EpisodeBuffer:

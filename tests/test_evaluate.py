@@ -11,12 +11,22 @@ from sb3_skip.wrappers import SkillEnv
 def test_evaluate_prints_the_table_and_writes_a_video(tmp_path, capsys):
     from sb3_skip.cli.main import main
 
-    model = PriorSAC("PriorSACPolicy", SkillEnv(make_kitchen_task("m")), seed=0, buffer_size=100,
-                     policy_kwargs=dict(net_arch=[32, 32]))
+    model = PriorSAC(
+        "PriorSACPolicy", SkillEnv(make_kitchen_task("m")), seed=0, buffer_size=100, policy_kwargs=dict(net_arch=[32, 32])
+    )
     model.save(tmp_path / "agent.zip")
     video = tmp_path / "episode.mp4"
-    argv = ["evaluate", "--model", str(tmp_path / "agent.zip"), "--env", "KitchenMicrowave-v0", "--episodes", "2",
-            "--video", str(video)]
+    argv = [
+        "evaluate",
+        "--model",
+        str(tmp_path / "agent.zip"),
+        "--env",
+        "KitchenMicrowave-v0",
+        "--episodes",
+        "2",
+        "--video",
+        str(video),
+    ]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "| m | 2 |" in out and "wrote" in out

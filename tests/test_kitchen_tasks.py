@@ -173,8 +173,10 @@ def test_the_public_api_is_lazy():
     import subprocess
     import sys
 
-    code = ("import sys, sb3_skip; assert 'torch' not in sys.modules, 'import sb3_skip imported torch'; "
-            "from sb3_skip import PriorSAC, SkillEnv, make_kitchen_task; "
-            "from sb3_skip.algos import PriorSAC as P; assert PriorSAC is P; print('ok')")
+    code = (
+        "import sys, sb3_skip; assert 'torch' not in sys.modules, 'import sb3_skip imported torch'; "
+        "from sb3_skip import PriorSAC, SkillEnv, make_kitchen_task; "
+        "from sb3_skip.algos import PriorSAC as P; assert PriorSAC is P; print('ok')"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]

@@ -28,8 +28,16 @@ def segment(key: str, seed: int, m: int = 2) -> Segment:
     """A short kitchen segment without atomic states: rendered from its m + 1 boundary observations."""
     rng = np.random.default_rng(seed)
     obs = 0.05 * rng.normal(size=(m + 1, 59))
-    return Segment(key=key, episode=key.split("@")[0], start=0, obs=obs[:-1], skills=rng.uniform(-1, 1, (m, 10)),
-                   true_rewards=np.zeros(m), last_obs=obs[-1], stages=np.zeros(m + 1, int))
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=0,
+        obs=obs[:-1],
+        skills=rng.uniform(-1, 1, (m, 10)),
+        true_rewards=np.zeros(m),
+        last_obs=obs[-1],
+        stages=np.zeros(m + 1, int),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +51,9 @@ def rendered(tmp_path_factory):
     store.set_run("run-a", TASK, label_budget=40)
     labels = TrajectoryLabelStore(path)
     rng = np.random.default_rng(5)
-    labels.request_many([(f"toy-v0:{i}", 0.05 * rng.normal(size=(3, 30)), np.zeros((3, 29))) for i in range(2)],
-                        dataset="data/toy-v0")
+    labels.request_many(
+        [(f"toy-v0:{i}", 0.05 * rng.normal(size=(3, 30)), np.zeros((3, 29))) for i in range(2)], dataset="data/toy-v0"
+    )
     worker = ClipWorker(path, folder / "clips", SETTINGS)
     assert worker.render_pending() == 5  # 3 queries (both clips each) + 2 trajectories
     worker.close()
@@ -72,8 +81,7 @@ def test_open_queries_are_listed_by_priority_only_once_their_clips_exist(env):
     assert [item["priority"] for item in items] == [0.9, 0.5, 0.2]
     first = items[0]
     assert first["task"] == TASK and "microwave" in first["instructions"]
-    assert first["progress"] == {"task": TASK, "runs": 1, "open": 3, "answered": 0, "skipped": 0, "asked": 3,
-                                 "label_budget": 40}
+    assert first["progress"] == {"task": TASK, "runs": 1, "open": 3, "answered": 0, "skipped": 0, "asked": 3, "label_budget": 40}
     assert "true_returns" not in json.dumps(items)  # the simulator's truth never reaches the annotator
     # A new query with the highest priority is not shown before its clips are rendered.
     PreferenceStore(path).post("run-a", TASK, segment("c@0", 30), segment("d@0", 31), priority=5.0)
@@ -110,29 +118,35 @@ def test_answers_are_stored_with_their_annotator_and_never_asked_again(env):
 
 def test_cant_tell_is_stored_as_a_skip(env):
     client, path = env
-    assert client.post("/api/preferences/1/answer", json={"answer": "cant_tell", "annotator": "dan"}, headers=AUTH).status_code == 200
+    assert (
+        client.post("/api/preferences/1/answer", json={"answer": "cant_tell", "annotator": "dan"}, headers=AUTH).status_code
+        == 200
+    )
     query = PreferenceStore(path).get(1)
     assert query.status == "skipped" and query.label is None and query.annotator == "dan"
     assert [item["id"] for item in client.get("/api/preferences/next", params={"limit": 5}).json()["items"]] == [2, 3]
 
 
-@pytest.mark.parametrize("path, body, status, words", [
-    ("/api/preferences/99/answer", {"answer": "left", "annotator": "a"}, 404, "No preference query with id 99"),
-    ("/api/preferences/abc/answer", {"answer": "left", "annotator": "a"}, 422, "query_id"),
-    ("/api/preferences/0/answer", {"answer": "left", "annotator": "a"}, 422, "greater than or equal to 1"),
-    ("/api/preferences/-3/answer", {"answer": "left", "annotator": "a"}, 422, "query_id"),
-    ("/api/preferences/99999999999999999999999/answer", {"answer": "left", "annotator": "a"}, 422, "query_id"),
-    ("/api/preferences/2/answer", {"answer": "maybe", "annotator": "a"}, 422, "'left', 'right', 'equal' or 'cant_tell'"),
-    ("/api/preferences/2/answer", {"answer": 1, "annotator": "a"}, 422, "answer"),
-    ("/api/preferences/2/answer", {"answer": "left"}, 422, "annotator: Field required"),
-    ("/api/preferences/2/answer", {"answer": "left", "annotator": ""}, 422, "annotator"),
-    ("/api/preferences/2/answer", {"answer": "left", "annotator": "<script>"}, 422, "annotator name must be"),
-    ("/api/preferences/2/answer", {"answer": "left", "annotator": "x" * 65}, 422, "annotator"),
-    ("/api/preferences/2/answer", {"answer": "left", "annotator": "a", "label": 1}, 422, "label: Extra inputs"),
-    ("/api/preferences/2/answer", None, 422, "Field required"),
-    ("/api/trajectories/1/answer", {"label": "great", "annotator": "a"}, 422, "'structured' or 'noisy'"),
-    ("/api/trajectories/77/answer", {"label": "noisy", "annotator": "a"}, 404, "No trajectory request with id 77"),
-])
+@pytest.mark.parametrize(
+    "path, body, status, words",
+    [
+        ("/api/preferences/99/answer", {"answer": "left", "annotator": "a"}, 404, "No preference query with id 99"),
+        ("/api/preferences/abc/answer", {"answer": "left", "annotator": "a"}, 422, "query_id"),
+        ("/api/preferences/0/answer", {"answer": "left", "annotator": "a"}, 422, "greater than or equal to 1"),
+        ("/api/preferences/-3/answer", {"answer": "left", "annotator": "a"}, 422, "query_id"),
+        ("/api/preferences/99999999999999999999999/answer", {"answer": "left", "annotator": "a"}, 422, "query_id"),
+        ("/api/preferences/2/answer", {"answer": "maybe", "annotator": "a"}, 422, "'left', 'right', 'equal' or 'cant_tell'"),
+        ("/api/preferences/2/answer", {"answer": 1, "annotator": "a"}, 422, "answer"),
+        ("/api/preferences/2/answer", {"answer": "left"}, 422, "annotator: Field required"),
+        ("/api/preferences/2/answer", {"answer": "left", "annotator": ""}, 422, "annotator"),
+        ("/api/preferences/2/answer", {"answer": "left", "annotator": "<script>"}, 422, "annotator name must be"),
+        ("/api/preferences/2/answer", {"answer": "left", "annotator": "x" * 65}, 422, "annotator"),
+        ("/api/preferences/2/answer", {"answer": "left", "annotator": "a", "label": 1}, 422, "label: Extra inputs"),
+        ("/api/preferences/2/answer", None, 422, "Field required"),
+        ("/api/trajectories/1/answer", {"label": "great", "annotator": "a"}, 422, "'structured' or 'noisy'"),
+        ("/api/trajectories/77/answer", {"label": "noisy", "annotator": "a"}, 404, "No trajectory request with id 77"),
+    ],
+)
 def test_invalid_ids_and_values_are_rejected_with_clear_errors(env, path, body, status, words):
     client, db = env
     response = client.post(path, json=body, headers=AUTH) if body is not None else client.post(path, headers=AUTH)
@@ -144,17 +158,22 @@ def test_invalid_ids_and_values_are_rejected_with_clear_errors(env, path, body, 
 
 def test_bad_json_and_oversized_bodies_are_refused(env):
     client, _ = env
-    response = client.post("/api/preferences/2/answer", content=b"{not json", headers={**AUTH, "Content-Type": "application/json"})
+    response = client.post(
+        "/api/preferences/2/answer", content=b"{not json", headers={**AUTH, "Content-Type": "application/json"}
+    )
     assert response.status_code == 422 and "JSON" in response.json()["detail"]
     response = client.post("/api/preferences/2/answer", content=b"x" * 5000, headers={**AUTH, "Content-Type": "application/json"})
     assert response.status_code == 413
 
 
-@pytest.mark.parametrize("headers, status, words", [
-    ({}, 401, "access token in the X-Label-Token header"),
-    ({TOKEN_HEADER: "wrong-token-0123456789"}, 403, "Wrong access token"),
-    ({TOKEN_HEADER: ""}, 403, "Wrong access token"),
-])
+@pytest.mark.parametrize(
+    "headers, status, words",
+    [
+        ({}, 401, "access token in the X-Label-Token header"),
+        ({TOKEN_HEADER: "wrong-token-0123456789"}, 403, "Wrong access token"),
+        ({TOKEN_HEADER: ""}, 403, "Wrong access token"),
+    ],
+)
 def test_answers_without_the_right_token_are_refused(env, headers, status, words):
     client, db = env
     response = client.post("/api/preferences/2/answer", json={"answer": "left", "annotator": "a"}, headers=headers)
@@ -256,13 +275,17 @@ def test_trajectory_requests_are_labelled_once(env):
     assert items[0]["progress"] == {"requested": 2, "labelled": 0, "open": 2}
     clip = client.get(items[0]["clip"])
     assert clip.status_code == 200 and clip.content[4:8] == b"ftyp"
-    response = client.post(f"/api/trajectories/{items[0]['id']}/answer", json={"label": "structured", "annotator": "eve"}, headers=AUTH)
+    response = client.post(
+        f"/api/trajectories/{items[0]['id']}/answer", json={"label": "structured", "annotator": "eve"}, headers=AUTH
+    )
     assert response.status_code == 200 and response.json()["episode_id"] == "toy-v0:0"
     again = client.post(f"/api/trajectories/{items[0]['id']}/answer", json={"label": "noisy", "annotator": "eve"}, headers=AUTH)
     assert again.status_code == 409 and "labelled already" in again.json()["detail"]
     store = TrajectoryLabelStore(path)
     assert store.labels() == {"toy-v0:0": "structured"} and store.get("toy-v0:0")[1] == "eve"
-    assert [item["episode_id"] for item in client.get("/api/trajectories/next", params={"limit": 5}).json()["items"]] == ["toy-v0:1"]
+    assert [item["episode_id"] for item in client.get("/api/trajectories/next", params={"limit": 5}).json()["items"]] == [
+        "toy-v0:1"
+    ]
 
 
 def test_labels_export_to_csv_and_json(env, tmp_path):
@@ -274,9 +297,13 @@ def test_labels_export_to_csv_and_json(env, tmp_path):
     assert response.status_code == 200 and response.headers["content-type"].startswith("text/csv")
     rows = list(csv.DictReader(io.StringIO(response.text)))
     assert [(r["query_id"], r["answer"], r["label"], r["annotator"], r["segment0"]) for r in rows] == [
-        ("2", "right", "1.0", "alice", "a1@0"), ("3", "cant_tell", "", "bob", "a2@0")]
+        ("2", "right", "1.0", "alice", "a1@0"),
+        ("3", "cant_tell", "", "bob", "a2@0"),
+    ]
     data = client.get("/api/export", params={"kind": "trajectories", "format": "json"}).json()
-    assert [(d["episode_id"], d["label"], d["annotator"], d["dataset"]) for d in data] == [("toy-v0:1", "noisy", "eve", "data/toy-v0")]
+    assert [(d["episode_id"], d["label"], d["annotator"], d["dataset"]) for d in data] == [
+        ("toy-v0:1", "noisy", "eve", "data/toy-v0")
+    ]
     counts = export_labels(path, tmp_path / "all.json")
     assert counts == {"preferences": 2, "trajectories": 1}
     both = json.loads((tmp_path / "all.json").read_text())

@@ -27,8 +27,17 @@ def segment(key: str, seed: int) -> Segment:
     states = np.zeros((7, 59))
     states[:, :7] = np.linspace(0, 1, 7)[:, None] * rng.uniform(-1, 1, 7)
     obs = states[[0, 3, 6]]
-    return Segment(key=key, episode=key.split("@")[0], start=0, obs=obs[:-1], skills=np.zeros((2, 10)),
-                   true_rewards=np.zeros(2), last_obs=obs[-1], stages=np.zeros(3, int), states=states)
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=0,
+        obs=obs[:-1],
+        skills=np.zeros((2, 10)),
+        true_rewards=np.zeros(2),
+        last_obs=obs[-1],
+        stages=np.zeros(3, int),
+        states=states,
+    )
 
 
 @pytest.mark.timeout(240)
@@ -48,8 +57,9 @@ def test_a_browser_sees_two_playing_clips_and_answers_by_keyboard(tmp_path):
     app = create_app(path, tmp_path / "clips", SETTINGS, loopback=True)
 
     with ServerThread(app) as server, sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True,
-                                             args=["--no-sandbox", "--autoplay-policy=no-user-gesture-required"])
+        browser = playwright.chromium.launch(
+            executable_path=CHROMIUM, headless=True, args=["--no-sandbox", "--autoplay-policy=no-user-gesture-required"]
+        )
         try:
             # The app's Content-Security-Policy forbids eval; Playwright's waiting predicates need it.
             page = browser.new_context(viewport={"width": 1100, "height": 760}, bypass_csp=True).new_page()
@@ -68,8 +78,11 @@ def test_a_browser_sees_two_playing_clips_and_answers_by_keyboard(tmp_path):
             page.wait_for_function(playing, timeout=30_000)
             clocks = []
             for _ in range(4):
-                clocks.append(page.evaluate("[document.getElementById('clip-left').currentTime, "
-                                            "document.getElementById('clip-right').currentTime]"))
+                clocks.append(
+                    page.evaluate(
+                        "[document.getElementById('clip-left').currentTime, document.getElementById('clip-right').currentTime]"
+                    )
+                )
                 time.sleep(0.15)
             assert len({round(c[0], 3) for c in clocks}) > 1, clocks  # time moves (it loops, so not monotonically)
             assert all(abs(left - right) < 0.3 for left, right in clocks), clocks
@@ -91,8 +104,7 @@ def test_a_browser_sees_two_playing_clips_and_answers_by_keyboard(tmp_path):
             page.keyboard.press("e")
             page.wait_for_function("document.getElementById('message').textContent.includes('Saved equal')", timeout=30_000)
             assert store.get_answer(second).label == 0.5 and store.get_answer(second).annotator == "browser tester"
-            page.wait_for_function("document.getElementById('message').textContent.includes('Nothing to label')",
-                                   timeout=30_000)
+            page.wait_for_function("document.getElementById('message').textContent.includes('Nothing to label')", timeout=30_000)
             assert store.counts() == {"open": 0, "answered": 2, "skipped": 0}
             assert not errors, errors
         finally:

@@ -28,10 +28,18 @@ def segment(key, seed=0, obs_dim=59, states=False):
     rng = np.random.default_rng(seed)
     extra = {}
     if states:
-        extra = {"states": 0.05 * rng.normal(size=(5, 59)), "qpos": 0.05 * rng.normal(size=(3, 30)),
-                 "qvel": np.zeros((3, 29))}
-    return Segment(key=key, episode="e", start=0, obs=0.05 * rng.normal(size=(2, obs_dim)), skills=np.zeros((2, 10)),
-                   true_rewards=np.zeros(2), last_obs=0.05 * rng.normal(size=obs_dim), stages=np.zeros(3, int), **extra)
+        extra = {"states": 0.05 * rng.normal(size=(5, 59)), "qpos": 0.05 * rng.normal(size=(3, 30)), "qvel": np.zeros((3, 29))}
+    return Segment(
+        key=key,
+        episode="e",
+        start=0,
+        obs=0.05 * rng.normal(size=(2, obs_dim)),
+        skills=np.zeros((2, 10)),
+        true_rewards=np.zeros(2),
+        last_obs=0.05 * rng.normal(size=obs_dim),
+        stages=np.zeros(3, int),
+        **extra,
+    )
 
 
 def test_clip_ids_are_the_only_names_accepted():
@@ -39,8 +47,21 @@ def test_clip_ids_are_the_only_names_accepted():
     assert parse_clip_id("pref-3-right") == ClipId("pref", 3, "right")
     assert parse_clip_id("traj-7") == ClipId("traj", 7)
     assert str(ClipId("pref", 12, "left")) == "pref-12-left"
-    for bad in ("pref-0-left", "pref-01-left", "pref-1-up", "traj-", "traj-1.mp4", "../traj-1", "traj-1/..", "TRAJ-1",
-                "pref-1-left\n", " traj-1", "traj-" + "9" * 30, "", None):
+    for bad in (
+        "pref-0-left",
+        "pref-01-left",
+        "pref-1-up",
+        "traj-",
+        "traj-1.mp4",
+        "../traj-1",
+        "traj-1/..",
+        "TRAJ-1",
+        "pref-1-left\n",
+        " traj-1",
+        "traj-" + "9" * 30,
+        "",
+        None,
+    ):
         with pytest.raises(ValueError, match="clip id is"):
             parse_clip_id(bad)
 
@@ -114,8 +135,12 @@ def test_the_worker_renders_by_priority_records_failures_and_names_files_by_cont
     assert not [p for p in os.listdir(tmp_path / "clips") if "tmp" in p]  # written atomically
     # Another store reusing the ids (or other render settings) never sees these files.
     other = ClipCache(tmp_path / "clips", ClipSettings(width=32, height=24, fps=24))
-    assert not other.ready(ClipId("pref", low, "left"), preference_identity("r", f"{ids[low].seg0.key}|{ids[low].seg1.key}", "left"))
-    assert not cache.ready(ClipId("pref", low, "left"), preference_identity("r2", f"{ids[low].seg0.key}|{ids[low].seg1.key}", "left"))
+    assert not other.ready(
+        ClipId("pref", low, "left"), preference_identity("r", f"{ids[low].seg0.key}|{ids[low].seg1.key}", "left")
+    )
+    assert not cache.ready(
+        ClipId("pref", low, "left"), preference_identity("r2", f"{ids[low].seg0.key}|{ids[low].seg1.key}", "left")
+    )
     worker.close()
 
 
@@ -133,8 +158,9 @@ def test_the_background_worker_process_renders_new_items_as_they_arrive(tmp_path
 
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            if (cache.ready(ClipId("pref", query_id, "right"), preference_identity("r", "a@0|b@0", "right"))
-                    and cache.ready(ClipId("traj", request_id), trajectory_identity("toy-v0:0", ""))):
+            if cache.ready(ClipId("pref", query_id, "right"), preference_identity("r", "a@0|b@0", "right")) and cache.ready(
+                ClipId("traj", request_id), trajectory_identity("toy-v0:0", "")
+            ):
                 break
             time.sleep(0.05)
         else:

@@ -35,8 +35,16 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # Minari's "no a
 def segment(key: str, seed: int) -> Segment:
     rng = np.random.default_rng(seed)
     obs = 0.05 * rng.normal(size=(2, 59))
-    return Segment(key=key, episode=key.split("@")[0], start=0, obs=obs[:-1], skills=np.zeros((1, 10)),
-                   true_rewards=np.zeros(1), last_obs=obs[-1], stages=np.zeros(2, int))
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=0,
+        obs=obs[:-1],
+        skills=np.zeros((1, 10)),
+        true_rewards=np.zeros(1),
+        last_obs=obs[-1],
+        stages=np.zeros(2, int),
+    )
 
 
 def _free_port() -> int:
@@ -68,9 +76,25 @@ def _gone(pid: int) -> bool:
 def _start_app(store: Path, port: int) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
     process = subprocess.Popen(
-        [sys.executable, "-m", "sb3_skip.cli.main", "label", "--store", str(store), "--port", str(port), "--token", TOKEN,
-         "--clip-size", "32"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+        [
+            sys.executable,
+            "-m",
+            "sb3_skip.cli.main",
+            "label",
+            "--store",
+            str(store),
+            "--port",
+            str(port),
+            "--token",
+            TOKEN,
+            "--clip-size",
+            "32",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -116,8 +140,11 @@ def test_every_answer_given_before_a_sigkill_is_there_after_the_restart(tmp_path
                 for i, query_id in enumerate(range(1, 9)):
                     answer = ("left", "right", "equal", "cant_tell")[i % 4]
                     try:
-                        response = client.post(f"/api/preferences/{query_id}/answer", headers=AUTH,
-                                               json={"answer": answer, "annotator": f"annotator-{i % 2}"})
+                        response = client.post(
+                            f"/api/preferences/{query_id}/answer",
+                            headers=AUTH,
+                            json={"answer": answer, "annotator": f"annotator-{i % 2}"},
+                        )
                     except httpx.HTTPError:
                         return  # the app is gone
                     if response.status_code == 200:
@@ -150,13 +177,16 @@ def test_every_answer_given_before_a_sigkill_is_there_after_the_restart(tmp_path
     # Restarted: nothing answered is asked again, and a second answer is refused.
     app = _start_app(store_path, port)
     try:
-        listed = {item["id"] for item in httpx.get(f"http://127.0.0.1:{port}/api/preferences/next",
-                                                   params={"limit": 10}).json()["items"]}
+        listed = {
+            item["id"]
+            for item in httpx.get(f"http://127.0.0.1:{port}/api/preferences/next", params={"limit": 10}).json()["items"]
+        }
         stored_ids = {q for q in range(1, 9) if store.get_answer(q) is not None}
         assert answered <= stored_ids and listed == set(range(1, 9)) - stored_ids
         first = min(answered)
-        again = httpx.post(f"http://127.0.0.1:{port}/api/preferences/{first}/answer", headers=AUTH,
-                           json={"answer": "left", "annotator": "late"})
+        again = httpx.post(
+            f"http://127.0.0.1:{port}/api/preferences/{first}/answer", headers=AUTH, json={"answer": "left", "annotator": "late"}
+        )
         assert again.status_code == 409
     finally:
         _stop(app)
@@ -164,8 +194,15 @@ def test_every_answer_given_before_a_sigkill_is_there_after_the_restart(tmp_path
 
 def _record(rng, steps, source, seed):
     qpos = 0.05 * rng.normal(size=(steps + 1, 30))
-    return EpisodeRecord(observations=rng.normal(size=(steps + 1, 59)), actions=rng.uniform(-1, 1, (steps, 9)),
-                         rewards=np.zeros(steps), qpos=qpos, qvel=np.zeros((steps + 1, 29)), source=source, seed=seed)
+    return EpisodeRecord(
+        observations=rng.normal(size=(steps + 1, 59)),
+        actions=rng.uniform(-1, 1, (steps, 9)),
+        rewards=np.zeros(steps),
+        qpos=qpos,
+        qvel=np.zeros((steps + 1, 29)),
+        source=source,
+        seed=seed,
+    )
 
 
 @pytest.fixture(autouse=True)
@@ -187,19 +224,48 @@ def test_trajectory_labels_given_in_the_app_are_what_extraction_reads(tmp_path, 
     # The same draw as the simulated teacher's for the same fraction and seed.
     expected = SourceTeacher().label_fraction(dataset, TrajectoryLabelStore(tmp_path / "sim.db"), 0.5, seed=3)
     assert sorted(choose_trajectories(dataset, TrajectoryLabelStore(store_path), 0.5, seed=3)) == sorted(expected)
-    assert main(["label", "--store", str(store_path), "--request-trajectories", str(dataset_dir),
-                 "--label-fraction", "0.5", "--seed", "3"]) == 0
+    assert (
+        main(
+            [
+                "label",
+                "--store",
+                str(store_path),
+                "--request-trajectories",
+                str(dataset_dir),
+                "--label-fraction",
+                "0.5",
+                "--seed",
+                "3",
+            ]
+        )
+        == 0
+    )
     assert "requested 2 new trajectory labels" in capsys.readouterr().out
-    assert main(["label", "--store", str(store_path), "--request-trajectories", str(dataset_dir),
-                 "--label-fraction", "0.5", "--seed", "3"]) == 0  # a rerun asks for nothing more
+    assert (
+        main(
+            [
+                "label",
+                "--store",
+                str(store_path),
+                "--request-trajectories",
+                str(dataset_dir),
+                "--label-fraction",
+                "0.5",
+                "--seed",
+                "3",
+            ]
+        )
+        == 0
+    )  # a rerun asks for nothing more
     assert "requested 0 new" in capsys.readouterr().out
     store = TrajectoryLabelStore(store_path)
     assert store.request_counts() == {"requested": 2, "labelled": 0, "open": 2}
     np.testing.assert_allclose(store.get_request(1).qpos, dataset.get(store.open_requests()[0].episode_id).qpos)
 
     # Nothing is labelled yet: extraction with --teacher store says so.
-    config = ExtractionConfig(dataset=str(dataset_dir), out=str(tmp_path / "skills.pt"), teacher="store",
-                              labels=str(store_path), progress=False)
+    config = ExtractionConfig(
+        dataset=str(dataset_dir), out=str(tmp_path / "skills.pt"), teacher="store", labels=str(store_path), progress=False
+    )
     with pytest.raises(ValueError, match="No labels for this dataset"):
         SkillExtractor(config)._labels()
 
@@ -211,7 +277,9 @@ def test_trajectory_labels_given_in_the_app_are_what_extraction_reads(tmp_path, 
     given = {}
     for item in client.get("/api/trajectories/next", params={"limit": 5}).json()["items"]:
         label = "structured" if dataset.get(item["episode_id"]).source == "expert" else "noisy"
-        response = client.post(f"/api/trajectories/{item['id']}/answer", json={"label": label, "annotator": "frank"}, headers=AUTH)
+        response = client.post(
+            f"/api/trajectories/{item['id']}/answer", json={"label": label, "annotator": "frank"}, headers=AUTH
+        )
         assert response.status_code == 200
         given[item["episode_id"]] = label
     assert len(given) == 2 and store.labels() == given

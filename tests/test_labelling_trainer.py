@@ -10,6 +10,7 @@ import time
 import httpx
 import numpy as np
 import pytest
+from fakes import FakeSkillEnv
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
@@ -21,7 +22,6 @@ from sb3_skip.labelling.worker import start_worker_process
 from sb3_skip.preferences.callback import PreferenceCallback
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
 from sb3_skip.preferences.store import PreferenceStore
-from fakes import FakeSkillEnv
 
 NET = {"hidden": 32, "n_layers": 2}
 TOKEN = "trainer-test-token-0123456789"
@@ -29,16 +29,35 @@ TOKEN = "trainer-test-token-0123456789"
 
 def _agent(state_dir):
     env = PreferenceRewardWrapper(FakeSkillEnv(), reward_model_path=state_dir / "reward_model.pt", seed=0, **NET)
-    model = SAC("MlpPolicy", env, buffer_size=400, learning_starts=20, batch_size=16, policy_kwargs={"net_arch": [32, 32]},
-                seed=0, device="cpu")
+    model = SAC(
+        "MlpPolicy",
+        env,
+        buffer_size=400,
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
     model.set_logger(configure(str(state_dir / "log"), ["csv"]))
     return model
 
 
 def _callback(state_dir, **kwargs):
-    settings = dict(teacher="human", label_budget=12, query_batch=6, session_every=30, first_session=20,
-                    sampling="uniform", max_epochs=20, subtasks="m", task="KitchenMicrowave-v0", state_dir=state_dir,
-                    seed=0, **NET)
+    settings = dict(
+        teacher="human",
+        label_budget=12,
+        query_batch=6,
+        session_every=30,
+        first_session=20,
+        sampling="uniform",
+        max_epochs=20,
+        subtasks="m",
+        task="KitchenMicrowave-v0",
+        state_dir=state_dir,
+        seed=0,
+        **NET,
+    )
     settings.update(kwargs)
     return PreferenceCallback(**settings)
 
@@ -46,8 +65,9 @@ def _callback(state_dir, **kwargs):
 def _buffer_matches_model(model, reward_model):
     buffer = model.replay_buffer
     rows = buffer.buffer_size if buffer.full else buffer.pos
-    np.testing.assert_allclose(buffer.rewards[:rows], reward_model.predict(buffer.observations[:rows], buffer.actions[:rows]),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        buffer.rewards[:rows], reward_model.predict(buffer.observations[:rows], buffer.actions[:rows]), atol=1e-5
+    )
 
 
 class ScriptedClient(threading.Thread):
@@ -64,8 +84,11 @@ class ScriptedClient(threading.Thread):
                     items = client.get("/api/preferences/next", params={"limit": 10}).json()["items"]
                     for item in items:
                         answer = "right" if item["id"] % 2 == 0 else "left"
-                        response = client.post(f"/api/preferences/{item['id']}/answer", headers={TOKEN_HEADER: TOKEN},
-                                               json={"answer": answer, "annotator": "scripted-client"})
+                        response = client.post(
+                            f"/api/preferences/{item['id']}/answer",
+                            headers={TOKEN_HEADER: TOKEN},
+                            json={"answer": answer, "annotator": "scripted-client"},
+                        )
                         if response.status_code != 200:
                             self.errors.append(response.text)
                         else:

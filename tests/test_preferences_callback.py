@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch as th
+from fakes import FakeSkillEnv
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
@@ -13,7 +14,6 @@ from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buf
 from sb3_skip.preferences.reward_model import RewardEnsemble
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
 from sb3_skip.preferences.store import PreferenceStore
-from fakes import FakeSkillEnv
 
 NET = {"hidden": 32, "n_layers": 2}
 
@@ -23,15 +23,35 @@ def _env(state_dir):
 
 
 def _agent(state_dir, buffer_size=60, seed=0):
-    model = SAC("MlpPolicy", _env(state_dir), buffer_size=buffer_size, learning_starts=20, batch_size=16,
-                policy_kwargs={"net_arch": [32, 32]}, seed=seed, device="cpu")
+    model = SAC(
+        "MlpPolicy",
+        _env(state_dir),
+        buffer_size=buffer_size,
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=seed,
+        device="cpu",
+    )
     model.set_logger(configure(str(state_dir / "log"), ["csv"]))
     return model
 
 
 def _callback(state_dir, **kwargs):
-    settings = dict(teacher="scripted", label_budget=30, query_batch=6, session_every=30, first_session=20,
-                    sampling="disagreement", max_epochs=30, subtasks="m", task="fake", state_dir=state_dir, seed=0, **NET)
+    settings = dict(
+        teacher="scripted",
+        label_budget=30,
+        query_batch=6,
+        session_every=30,
+        first_session=20,
+        sampling="disagreement",
+        max_epochs=30,
+        subtasks="m",
+        task="fake",
+        state_dir=state_dir,
+        seed=0,
+        **NET,
+    )
     settings.update(kwargs)
     return PreferenceCallback(**settings)
 
@@ -61,8 +81,13 @@ def test_sessions_train_relabel_and_every_stored_reward_is_the_learned_one(tmp_p
     store = PreferenceStore(tmp_path / "preferences.db")
     assert len(store) == callback.queries_asked and store.counts()["open"] == 0
     columns = open(tmp_path / "log" / "progress.csv").readline().strip().split(",")
-    for key in ("preferences/labels", "preferences/reward_accuracy", "preferences/true_reward_corr",
-                "preferences/sessions", "preferences/relabelled"):
+    for key in (
+        "preferences/labels",
+        "preferences/reward_accuracy",
+        "preferences/true_reward_corr",
+        "preferences/sessions",
+        "preferences/relabelled",
+    ):
         assert key in columns, key
     assert (tmp_path / "state.pt").is_file() and not list(tmp_path.glob(".*.tmp"))
 
@@ -74,16 +99,18 @@ def test_a_relabel_changes_every_valid_row_wrapped_part_included():
     rng = np.random.default_rng(0)
     full = ReplayBuffer(10, obs_space, action_space, n_envs=2)  # 5 rows of 2 envs
     for _ in range(7):  # 7 > 5 rows: rows 0-1 were overwritten after wrapping around
-        full.add(rng.normal(size=(2, 4)), rng.normal(size=(2, 4)), rng.uniform(-1, 1, (2, 2)), np.full(2, -99.0),
-                 np.zeros(2), [{}, {}])
+        full.add(
+            rng.normal(size=(2, 4)), rng.normal(size=(2, 4)), rng.uniform(-1, 1, (2, 2)), np.full(2, -99.0), np.zeros(2), [{}, {}]
+        )
     assert full.full and full.pos == 2 and full.rewards.shape == (5, 2)
     assert relabel_replay_buffer(full, model, action_space, chunk_rows=2) == 10
     assert (full.rewards != -99.0).all()
     np.testing.assert_allclose(full.rewards, model.predict(full.observations, full.actions), atol=1e-6)
     partial = ReplayBuffer(10, obs_space, action_space, n_envs=2)
     for _ in range(3):
-        partial.add(rng.normal(size=(2, 4)), rng.normal(size=(2, 4)), rng.uniform(-1, 1, (2, 2)), np.full(2, -99.0),
-                    np.zeros(2), [{}, {}])
+        partial.add(
+            rng.normal(size=(2, 4)), rng.normal(size=(2, 4)), rng.uniform(-1, 1, (2, 2)), np.full(2, -99.0), np.zeros(2), [{}, {}]
+        )
     assert relabel_replay_buffer(partial, model, action_space) == 6
     assert (partial.rewards[:3] != -99.0).all() and (partial.rewards[3:] == 0.0).all()  # only valid rows
 
@@ -136,8 +163,7 @@ def test_clear_errors():
 
 
 def test_a_training_env_without_the_reward_wrapper_is_refused(tmp_path):
-    model = SAC("MlpPolicy", FakeSkillEnv(), buffer_size=100, learning_starts=5, policy_kwargs={"net_arch": [8]},
-                device="cpu")
+    model = SAC("MlpPolicy", FakeSkillEnv(), buffer_size=100, learning_starts=5, policy_kwargs={"net_arch": [8]}, device="cpu")
     with pytest.raises(RuntimeError, match="PreferenceRewardWrapper"):
         model.learn(5, callback=_callback(tmp_path))
 
@@ -152,8 +178,16 @@ def test_two_subprocess_envs_share_each_new_model_and_the_buffer_matches_it(tmp_
         return _env(tmp_path)
 
     venv = SubprocVecEnv([make] * 2, start_method="fork")
-    model = SAC("MlpPolicy", venv, buffer_size=80, learning_starts=20, batch_size=16,
-                policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
+    model = SAC(
+        "MlpPolicy",
+        venv,
+        buffer_size=80,
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
     callback = _callback(tmp_path, session_every=20)
     model.learn(120, callback=callback)  # 60 rows of 2 envs in a 40-row buffer: wrapped around
     assert model.replay_buffer.full and model.replay_buffer.rewards.shape == (40, 2)

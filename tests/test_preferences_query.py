@@ -12,10 +12,16 @@ def _episode(episode_id, length, obs_dim=4, skill_dim=2, seed=0):
     rng = np.random.default_rng(seed)
     steps = []
     for t in range(length):
-        steps.append({
-            "obs": rng.normal(size=obs_dim), "next_obs": rng.normal(size=obs_dim), "skill": rng.uniform(-1, 1, skill_dim),
-            "true_reward": float(t == length - 1), "stage_before": 0, "stage_after": int(t == length - 1),
-        })
+        steps.append(
+            {
+                "obs": rng.normal(size=obs_dim),
+                "next_obs": rng.normal(size=obs_dim),
+                "skill": rng.uniform(-1, 1, skill_dim),
+                "true_reward": float(t == length - 1),
+                "stage_before": 0,
+                "stage_after": int(t == length - 1),
+            }
+        )
     for t in range(length - 1):  # consecutive: the next state is the following step's state
         steps[t]["next_obs"] = steps[t + 1]["obs"]
     return Episode.from_transitions(episode_id, steps)

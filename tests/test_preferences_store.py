@@ -17,11 +17,22 @@ def seg(key, seed=0, full=False):
     rng = np.random.default_rng(seed)
     extra = {}
     if full:
-        extra = {"states": rng.normal(size=(51, 59)).astype(np.float32), "qpos": rng.normal(size=(6, 30)),
-                 "qvel": rng.normal(size=(6, 29))}
-    return Segment(key=key, episode=key.split("@")[0], start=int(key.split("@")[1]), obs=rng.normal(size=(5, 59)),
-                   skills=rng.uniform(-1, 1, (5, 10)), true_rewards=[0, 0, 1, 0, 0], last_obs=rng.normal(size=59),
-                   stages=[0, 0, 0, 1, 1, 1], **extra)
+        extra = {
+            "states": rng.normal(size=(51, 59)).astype(np.float32),
+            "qpos": rng.normal(size=(6, 30)),
+            "qvel": rng.normal(size=(6, 29)),
+        }
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=int(key.split("@")[1]),
+        obs=rng.normal(size=(5, 59)),
+        skills=rng.uniform(-1, 1, (5, 10)),
+        true_rewards=[0, 0, 1, 0, 0],
+        last_obs=rng.normal(size=59),
+        stages=[0, 0, 0, 1, 1, 1],
+        **extra,
+    )
 
 
 def test_segments_round_trip_with_what_a_labelling_app_needs():

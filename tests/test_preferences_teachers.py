@@ -23,8 +23,16 @@ def seg(microwave, rewards=(0, 0, 0, 0, 0), stages=None, key="e@0", kettle=None)
     boundary[:, MICROWAVE] = microwave
     if kettle is not None:
         boundary[:, KETTLE] = kettle
-    return Segment(key=key, episode=key.split("@")[0], start=0, obs=boundary[:5], skills=np.zeros((5, 10)),
-                   true_rewards=np.asarray(rewards, float), last_obs=boundary[5], stages=stages or [0] * 6)
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=0,
+        obs=boundary[:5],
+        skills=np.zeros((5, 10)),
+        true_rewards=np.asarray(rewards, float),
+        last_obs=boundary[5],
+        stages=stages or [0] * 6,
+    )
 
 
 def line(first, last):
@@ -163,8 +171,9 @@ def test_make_teacher_names_and_errors():
         ScriptedPreferenceTeacher("m", eps_mistake=1.5)
     teacher = make_teacher("oracle", "m")
     with pytest.raises(ValueError, match="same length"):
-        teacher.answer(seg(line(0, 0)), Segment("x@0", "x", 0, np.zeros((4, 59)), np.zeros((4, 10)), np.zeros(4),
-                                                np.zeros(59), np.zeros(5)))
+        teacher.answer(
+            seg(line(0, 0)), Segment("x@0", "x", 0, np.zeros((4, 59)), np.zeros((4, 10)), np.zeros(4), np.zeros(59), np.zeros(5))
+        )
     small = Segment("x@0", "x", 0, np.zeros((5, 8)), np.zeros((5, 2)), np.zeros(5), np.zeros(8), np.zeros(6))
     with pytest.raises(ValueError, match="59-dim kitchen state"):
         teacher.answer(small, small)
@@ -212,8 +221,17 @@ def kitchen_segment(env, actions_per_skill, key="e@0"):
         boundary.append(obs)
         qpos.append(env.qpos.copy())
     boundary = np.asarray(boundary)
-    return Segment(key=key, episode=key.split("@")[0], start=0, obs=boundary[:5], skills=np.zeros((5, 10)),
-                   true_rewards=np.zeros(5), last_obs=boundary[5], stages=[0] * 6, qpos=np.asarray(qpos))
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=0,
+        obs=boundary[:5],
+        skills=np.zeros((5, 10)),
+        true_rewards=np.zeros(5),
+        last_obs=boundary[5],
+        stages=[0] * 6,
+        qpos=np.asarray(qpos),
+    )
 
 
 def test_idle_kitchen_segments_are_equal_for_the_scripted_teacher():
@@ -241,8 +259,17 @@ def test_a_two_centimetre_difference_of_progress_is_decisive_and_noise_still_fli
         qpos = np.zeros((6, 30))
         qpos[:, 23:30] = KETTLE_GOAL
         qpos[:, 23] = np.linspace(start, kettle_x_end, 6)  # only x is off the goal: distance = |x - goal x|
-        return Segment(key=key, episode=key, start=0, obs=np.zeros((5, 59)), skills=np.zeros((5, 10)),
-                       true_rewards=np.zeros(5), last_obs=np.zeros(59), stages=[0] * 6, qpos=qpos)
+        return Segment(
+            key=key,
+            episode=key,
+            start=0,
+            obs=np.zeros((5, 59)),
+            skills=np.zeros((5, 10)),
+            true_rewards=np.zeros(5),
+            last_obs=np.zeros(59),
+            stages=[0] * 6,
+            qpos=qpos,
+        )
 
     start = KETTLE_GOAL[0] + 0.2
     toward = with_qpos(start - 0.02, "a")  # 2 cm toward the goal

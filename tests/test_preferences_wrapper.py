@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 import torch as th
+from fakes import FakeSkillEnv
 from gymnasium import spaces
 
 from sb3_skip.preferences.reward_model import RewardEnsemble
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
-from fakes import FakeSkillEnv
 
 
 def _perturbed(version, seed):
@@ -64,6 +64,7 @@ def test_every_subprocess_env_uses_the_newest_model(tmp_path):
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     path = tmp_path / "reward_model.pt"
+
     def make():
         # A forked child must not use the OpenMP pool the parent already started (it deadlocks).
         th.set_num_threads(1)

@@ -18,8 +18,15 @@ def _entry(path):
 def test_the_resolved_entry_adds_the_reward_wrapper_after_the_skill_env_and_the_callback(tmp_path):
     plain = _entry(resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path))
     assert "PreferenceRewardWrapper" not in str(plain) and plain["callback"] == "sb3_skip.callbacks.TaskProgressCallback"
-    entry = _entry(resolve_config("sac", "KitchenMicrowaveKettle-v0", None, tmp_path,
-                                  {"state_dir": tmp_path / "prefs", "teacher": "mistake", "label_budget": 300, "seed": 3}))
+    entry = _entry(
+        resolve_config(
+            "sac",
+            "KitchenMicrowaveKettle-v0",
+            None,
+            tmp_path,
+            {"state_dir": tmp_path / "prefs", "teacher": "mistake", "label_budget": 300, "seed": 3},
+        )
+    )
     wrappers = [next(iter(w)) if isinstance(w, dict) else w for w in entry["env_wrapper"]]
     assert wrappers == ["sb3_skip.wrappers.skill_env.SkillEnv", "sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper"]
     wrapper = entry["env_wrapper"][1]["sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper"]
@@ -28,15 +35,24 @@ def test_the_resolved_entry_adds_the_reward_wrapper_after_the_skill_env_and_the_
     assert callback["teacher"] == "mistake" and callback["label_budget"] == 300 and callback["seed"] == 3
     assert callback["query_batch"] == 128 and callback["session_every"] == 3333 and callback["sampling"] == "disagreement"
     assert callback["subtasks"] == ["microwave", "kettle"] and callback["task"] == "KitchenMicrowaveKettle-v0"
-    assert wrapper["reward_model_path"] == callback["reward_model_path"] == str((tmp_path / "prefs" / "reward_model.pt").resolve())
+    assert (
+        wrapper["reward_model_path"] == callback["reward_model_path"] == str((tmp_path / "prefs" / "reward_model.pt").resolve())
+    )
     for key, wrapper_key in (("reward_seed", "seed"), ("hidden", "hidden"), ("n_layers", "n_layers"), ("n_members", "n_members")):
         assert callback[key] == wrapper[wrapper_key]
     from sb3_skip.preferences import PreferenceCallback
 
     PreferenceCallback(**callback)  # the zoo builds it from exactly these arguments
     assert callback["min_answers"] == 0
-    human = _entry(resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path,
-                                  {"state_dir": tmp_path / "h", "teacher": "human", "min_answers": 20, "answer_wait_timeout": 60.0}))
+    human = _entry(
+        resolve_config(
+            "sac",
+            "KitchenMicrowave-v0",
+            None,
+            tmp_path,
+            {"state_dir": tmp_path / "h", "teacher": "human", "min_answers": 20, "answer_wait_timeout": 60.0},
+        )
+    )
     waiting = human["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
     assert waiting["min_answers"] == 20 and waiting["answer_wait_timeout"] == 60.0
 
@@ -57,10 +73,36 @@ def test_preference_options_are_checked(tmp_path, capsys):
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_resumes(tmp_path):
     command = [
-        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenMicrowave-v0",
-        "--reward", "preferences", "--teacher", "scripted", "--label-budget", "8", "--query-batch", "4",
-        "--session-every", "20", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "30", "--eval-episodes", "1",
-        "-params", "learning_starts:20", "buffer_size:500", "batch_size:16",
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "KitchenMicrowave-v0",
+        "--reward",
+        "preferences",
+        "--teacher",
+        "scripted",
+        "--label-budget",
+        "8",
+        "--query-batch",
+        "4",
+        "--session-every",
+        "20",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "30",
+        "--eval-episodes",
+        "1",
+        "-params",
+        "learning_starts:20",
+        "buffer_size:500",
+        "batch_size:16",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     result = subprocess.run([*command, "-n", "60"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
@@ -93,12 +135,26 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
 
 @pytest.mark.timeout(300)
 def test_quickstart_runs_skip_end_to_end_and_prints_labels_and_the_success_table(tmp_path):
-    command = [sys.executable, "-m", "sb3_skip.cli.main", "quickstart", "-n", "40", "--label-budget", "14",
-               "--eval-episodes", "1", "--episodes", "2", "-f", str(tmp_path / "logs")]
+    command = [
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "quickstart",
+        "-n",
+        "40",
+        "--label-budget",
+        "14",
+        "--eval-episodes",
+        "1",
+        "--episodes",
+        "2",
+        "-f",
+        str(tmp_path / "logs"),
+    ]
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
     assert result.returncode == 0, result.stderr[-3000:]
-    summary = result.stdout[result.stdout.index("SkiP quickstart:"):]
+    summary = result.stdout[result.stdout.index("SkiP quickstart:") :]
     labels = int(summary.split()[2])
     assert 2 <= labels <= 14, summary
     assert "| task | episodes | mean subtasks completed | task success | mean return |" in summary

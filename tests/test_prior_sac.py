@@ -3,12 +3,11 @@
 import numpy as np
 import pytest
 import torch as th
+from test_skill_env import FakeKitchen
 
 from sb3_skip.algos import PriorSAC
 from sb3_skip.skills import SkillCheckpoint, SkillModelConfig, StateNormalizer, build_model
 from sb3_skip.wrappers import SkillEnv
-
-from test_skill_env import FakeKitchen
 
 
 @pytest.fixture(scope="module")
@@ -99,8 +98,17 @@ def test_a_flat_behaviour_prior_regularises_sac_in_the_atomic_action_space():
     th.manual_seed(0)
     config = SkillModelConfig(obs_dim=59, action_dim=9, kind="flat")
     flat = SkillCheckpoint(config, build_model(config).eval(), StateNormalizer(mean=np.zeros(59), std=np.ones(59)))
-    model = PriorSAC("PriorSACPolicy", FakeKitchen(episode_steps=30), skills=flat, learning_starts=20, batch_size=16,
-                     buffer_size=200, seed=0, policy_kwargs=dict(net_arch=[32, 32]), target_divergence=1.0)
+    model = PriorSAC(
+        "PriorSACPolicy",
+        FakeKitchen(episode_steps=30),
+        skills=flat,
+        learning_starts=20,
+        batch_size=16,
+        buffer_size=200,
+        seed=0,
+        policy_kwargs=dict(net_arch=[32, 32]),
+        target_divergence=1.0,
+    )
     assert model.action_space.shape == (9,)
     obs = th.randn(8, 59)
     with th.no_grad():

@@ -50,8 +50,15 @@ def tiny_dataset(tmp_path_factory):
 
 def _config(tmp_path, dataset, **kwargs) -> ExtractionConfig:
     defaults = dict(
-        dataset=str(dataset), out=str(tmp_path / "skills.pt"), steps=30, classifier_steps=150,
-        batch_size=32, label_fraction=0.5, checkpoint_freq=10, log_freq=10, progress=False,
+        dataset=str(dataset),
+        out=str(tmp_path / "skills.pt"),
+        steps=30,
+        classifier_steps=150,
+        batch_size=32,
+        label_fraction=0.5,
+        checkpoint_freq=10,
+        log_freq=10,
+        progress=False,
     )
     defaults.update(kwargs)
     return ExtractionConfig(**defaults)
@@ -196,8 +203,12 @@ def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset, monkeypatch):
 
 
 def test_other_weightings_and_models_train(tmp_path, tiny_dataset):
-    for kwargs in (dict(weighting="none"), dict(weighting="exp", temperature=0.5), dict(kind="flat"),
-                   dict(decoder="open_loop", weighting="none", expert_only=True)):
+    for kwargs in (
+        dict(weighting="none"),
+        dict(weighting="exp", temperature=0.5),
+        dict(kind="flat"),
+        dict(decoder="open_loop", weighting="none", expert_only=True),
+    ):
         out = tmp_path / f"{len(list(tmp_path.iterdir()))}.pt"
         checkpoint = extract_skills(_config(tmp_path, tiny_dataset, out=str(out), steps=5, **kwargs))
         assert SkillCheckpoint.load(out).config == checkpoint.config
@@ -229,8 +240,21 @@ def test_cli_extract(tmp_path, tiny_dataset, capsys):
     from sb3_skip.cli.main import main
 
     out = tmp_path / "cli-skills.pt"
-    argv = ["extract", "--dataset", str(tiny_dataset), "--out", str(out), "--steps", "5", "--classifier-steps", "100",
-            "--label-fraction", "0.5", "--batch-size", "16"]
+    argv = [
+        "extract",
+        "--dataset",
+        str(tiny_dataset),
+        "--out",
+        str(out),
+        "--steps",
+        "5",
+        "--classifier-steps",
+        "100",
+        "--label-fraction",
+        "0.5",
+        "--batch-size",
+        "16",
+    ]
     assert main(argv) == 0
     assert "classifier accuracy" in capsys.readouterr().out and out.is_file()
     assert main(["extract", "--dataset", str(tmp_path / "missing-v0"), "--out", str(out)]) == 2
@@ -258,8 +282,15 @@ def test_labels_given_by_a_person_are_read_from_the_store(tmp_path, tiny_dataset
     from sb3_skip.feedback import TrajectoryLabelStore
 
     store = TrajectoryLabelStore(tmp_path / "human.db")
-    store.add_many([("tiny-skills-v0:0", "structured"), ("tiny-skills-v0:1", "structured"),
-                    ("tiny-skills-v0:25", "noisy"), ("tiny-skills-v0:30", "noisy")], annotator="alice")
+    store.add_many(
+        [
+            ("tiny-skills-v0:0", "structured"),
+            ("tiny-skills-v0:1", "structured"),
+            ("tiny-skills-v0:25", "noisy"),
+            ("tiny-skills-v0:30", "noisy"),
+        ],
+        annotator="alice",
+    )
     with pytest.raises(ValueError, match="must be one of"):
         store.add("tiny-skills-v0:2", "great")
     extractor = SkillExtractor(_config(tmp_path, tiny_dataset, teacher="store", labels=str(tmp_path / "human.db")))

@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
+from fakes import FakeSkillEnv
+from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import configure
-from gymnasium import spaces
+from test_preferences_callback import NET
 
 from sb3_skip.preferences._io import torch_load
 from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buffer
 from sb3_skip.preferences.sparse_reward import SparseRewardCallback, SparseRewardWrapper, StateQueryStore
 from sb3_skip.preferences.subtask_classifier import SubtaskClassifier, SubtaskLabels
-from fakes import FakeSkillEnv
-from test_preferences_callback import NET
 
 OBS = 6
 #: A faster learning rate than the runs' keeps these trainings to seconds.
@@ -48,8 +48,9 @@ def _labels(x):
 @pytest.fixture(scope="module")
 def classifier():
     model = SubtaskClassifier(OBS, 2, seed=0, **FAST)
-    result = model.train(_labels(_states(np.random.default_rng(0), 400)), max_epochs=150, batch_size=64,
-                         rng=np.random.default_rng(0))
+    result = model.train(
+        _labels(_states(np.random.default_rng(0), 400)), max_epochs=150, batch_size=64, rng=np.random.default_rng(0)
+    )
     assert result.accuracy > 0.97 and result.epochs < 150
     return model
 
@@ -122,15 +123,34 @@ def _env(state_dir):
 
 
 def _agent(state_dir, env=None, buffer_size=60, seed=0):
-    model = SAC("MlpPolicy", env or _env(state_dir), buffer_size=buffer_size, learning_starts=20, batch_size=16,
-                policy_kwargs={"net_arch": [32, 32]}, seed=seed, device="cpu")
+    model = SAC(
+        "MlpPolicy",
+        env or _env(state_dir),
+        buffer_size=buffer_size,
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=seed,
+        device="cpu",
+    )
     model.set_logger(configure(str(state_dir / "log"), ["csv"]))
     return model
 
 
 def _callback(state_dir, **kwargs):
-    settings = dict(teacher="scripted", label_budget=40, query_batch=10, session_every=30, first_session=20,
-                    max_epochs=100, subtasks="m", task="fake", state_dir=state_dir, seed=0, **FAST)
+    settings = dict(
+        teacher="scripted",
+        label_budget=40,
+        query_batch=10,
+        session_every=30,
+        first_session=20,
+        max_epochs=100,
+        subtasks="m",
+        task="fake",
+        state_dir=state_dir,
+        seed=0,
+        **FAST,
+    )
     settings.update(kwargs)
     return SparseRewardCallback(**settings)
 
@@ -170,8 +190,12 @@ def test_sessions_learn_the_sparse_reward_and_no_true_reward_reaches_the_buffer(
     assert sum(a["stage"] for a in answers) > 0  # the end-of-episode share brings positives
     np.testing.assert_array_equal(np.stack([a["obs"] for a in answers]), callback.labels.arrays()["obs"])
     columns = open(tmp_path / "log" / "progress.csv").readline().strip().split(",")
-    for key in ("sparse_reward/labels", "sparse_reward/reward_accuracy", "sparse_reward/true_stage_accuracy",
-                "sparse_reward/relabelled"):
+    for key in (
+        "sparse_reward/labels",
+        "sparse_reward/reward_accuracy",
+        "sparse_reward/true_stage_accuracy",
+        "sparse_reward/relabelled",
+    ):
         assert key in columns, key
 
 
@@ -238,8 +262,16 @@ def test_the_zoo_entry_adds_the_sparse_wrapper_and_callback_and_options_are_chec
     from sb3_skip.cli.main import main
     from sb3_skip.zoo.train import resolve_config
 
-    entry = _entry(resolve_config("sac", "KitchenMicrowaveKettle-v0", None, tmp_path,
-                                  {"state_dir": tmp_path / "s", "label_budget": 300, "seed": 3}, reward="sparse"))
+    entry = _entry(
+        resolve_config(
+            "sac",
+            "KitchenMicrowaveKettle-v0",
+            None,
+            tmp_path,
+            {"state_dir": tmp_path / "s", "label_budget": 300, "seed": 3},
+            reward="sparse",
+        )
+    )
     wrappers = [next(iter(w)) if isinstance(w, dict) else w for w in entry["env_wrapper"]]
     assert wrappers == ["sb3_skip.wrappers.skill_env.SkillEnv", "sb3_skip.preferences.sparse_reward.SparseRewardWrapper"]
     wrapper = entry["env_wrapper"][1]["sb3_skip.preferences.sparse_reward.SparseRewardWrapper"]
@@ -249,8 +281,10 @@ def test_the_zoo_entry_adds_the_sparse_wrapper_and_callback_and_options_are_chec
     assert wrapper["n_subtasks"] == 2 and callback["subtasks"] == ["microwave", "kettle"]
     assert wrapper["reward_model_path"] == callback["reward_model_path"]
     SparseRewardCallback(**callback)  # the zoo builds it from exactly these arguments
-    for flags, message in ((["--sampling", "uniform"], "--sampling apply only with --reward preferences"),
-                           (["--teacher", "mistake"], "valid teachers are")):
+    for flags, message in (
+        (["--sampling", "uniform"], "--sampling apply only with --reward preferences"),
+        (["--teacher", "mistake"], "valid teachers are"),
+    ):
         assert main(["train", "--env", "KitchenMicrowave-v0", "--reward", "sparse", *flags, "-f", str(tmp_path)]) == 2
         assert message in capsys.readouterr().err
 
@@ -258,10 +292,38 @@ def test_the_zoo_entry_adds_the_sparse_wrapper_and_callback_and_options_are_chec
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_reward_sparse_runs_through_the_zoo(tmp_path):
     command = [
-        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenMicrowave-v0",
-        "--reward", "sparse", "--teacher", "scripted", "--label-budget", "8", "--query-batch", "4",
-        "--session-every", "20", "-f", str(tmp_path), "--seed", "0", "-n", "60", "--eval-freq", "30",
-        "--eval-episodes", "1", "-params", "learning_starts:20", "buffer_size:500", "batch_size:16",
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "KitchenMicrowave-v0",
+        "--reward",
+        "sparse",
+        "--teacher",
+        "scripted",
+        "--label-budget",
+        "8",
+        "--query-batch",
+        "4",
+        "--session-every",
+        "20",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "-n",
+        "60",
+        "--eval-freq",
+        "30",
+        "--eval-episodes",
+        "1",
+        "-params",
+        "learning_starts:20",
+        "buffer_size:500",
+        "batch_size:16",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)

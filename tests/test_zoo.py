@@ -13,10 +13,30 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.mark.timeout(300)
 def test_rl_zoo_trains_sac_on_a_kitchen_task(tmp_path):
     command = [
-        sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", "KitchenMicrowave-v0",
-        "--gym-packages", "sb3_skip", "--conf-file", str(ROOT / "zoo_configs" / "atomic_sac.yml"),
-        "-n", "300", "-params", "learning_starts:100", "buffer_size:1000", "--eval-freq", "-1",
-        "-f", str(tmp_path), "--seed", "0", "--log-interval", "-1",
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "sac",
+        "--env",
+        "KitchenMicrowave-v0",
+        "--gym-packages",
+        "sb3_skip",
+        "--conf-file",
+        str(ROOT / "zoo_configs" / "atomic_sac.yml"),
+        "-n",
+        "300",
+        "-params",
+        "learning_starts:100",
+        "buffer_size:1000",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--log-interval",
+        "-1",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
@@ -29,16 +49,40 @@ def test_rl_zoo_trains_sac_on_a_kitchen_task(tmp_path):
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_runs_prior_sac_through_the_zoo(tmp_path):
     command = [
-        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenMicrowave-v0",
-        "-n", "40", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "20", "--eval-episodes", "1",
-        "-params", "learning_starts:20", "buffer_size:500", "batch_size:16",
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "KitchenMicrowave-v0",
+        "-n",
+        "40",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "20",
+        "--eval-episodes",
+        "1",
+        "-params",
+        "learning_starts:20",
+        "buffer_size:500",
+        "batch_size:16",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
     assert result.returncode == 0, result.stderr[-3000:]
     run = tmp_path / "sac" / "KitchenMicrowave-v0_1"
-    for name in ("KitchenMicrowave-v0.zip", "best_model.zip", "evaluations.npz", "0.monitor.csv",
-                 "KitchenMicrowave-v0/config.yml"):
+    for name in (
+        "KitchenMicrowave-v0.zip",
+        "best_model.zip",
+        "evaluations.npz",
+        "0.monitor.csv",
+        "KitchenMicrowave-v0/config.yml",
+    ):
         assert (run / name).is_file(), name
     from sb3_skip.algos import PriorSAC
 
@@ -66,9 +110,30 @@ def test_any_ordered_subtask_list_trains_from_the_command_line(tmp_path):
             continue  # needs a flat prior checkpoint (its own test)
         assert "KitchenTask-v0" in resolve_config(algo, "KitchenTask-v0", None, tmp_path).read_text()
     command = [
-        sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenTask-v0",
-        "--env-kwargs", "subtasks:['light switch','slide cabinet']", "-n", "30", "-f", str(tmp_path), "--seed", "0",
-        "--eval-freq", "20", "--eval-episodes", "1", "-params", "learning_starts:10", "buffer_size:500", "batch_size:16",
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "KitchenTask-v0",
+        "--env-kwargs",
+        "subtasks:['light switch','slide cabinet']",
+        "-n",
+        "30",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "20",
+        "--eval-episodes",
+        "1",
+        "-params",
+        "learning_starts:10",
+        "buffer_size:500",
+        "batch_size:16",
     ]
     env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)

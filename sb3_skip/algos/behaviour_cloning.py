@@ -96,8 +96,11 @@ def pretrain_actor(
         loss.backward()
         optimizer.step()
     actor.set_training_mode(False)
-    return {"mse_before": before, "mse_after": deterministic_action_mse(policy, observations, actions),
-            "log_std": float(log_std.detach().mean())}
+    return {
+        "mse_before": before,
+        "mse_after": deterministic_action_mse(policy, observations, actions),
+        "log_std": float(log_std.detach().mean()),
+    }
 
 
 class BehaviourCloningCallback(BaseCallback):
@@ -148,8 +151,16 @@ class BehaviourCloningCallback(BaseCallback):
             raise ValueError(f"{self.dataset} has no {self.source} episodes to clone.")
         if self.verbose:
             print(f"BehaviourCloningCallback: {self.gradient_steps} steps on {len(actions)} {self.source} transitions")
-        self.result = pretrain_actor(self.model.policy, observations, actions, self.gradient_steps, self.batch_size,
-                                     self.learning_rate, self.target_log_std, self.seed)
+        self.result = pretrain_actor(
+            self.model.policy,
+            observations,
+            actions,
+            self.gradient_steps,
+            self.batch_size,
+            self.learning_rate,
+            self.target_log_std,
+            self.seed,
+        )
         for key, value in self.result.items():
             self.logger.record(f"bc/{key}", value)
         if self.verbose:

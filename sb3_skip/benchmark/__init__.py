@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import os
 import shlex
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from sb3_skip.atomic import atomic_write_bytes
 from sb3_skip.benchmark.grid import METHODS, PROFILES, Method, Profile, RunSpec, build_grid, train_command
@@ -21,14 +21,28 @@ from sb3_skip.benchmark.skills import prepare_skills
 from sb3_skip.benchmark.store import ResultsStore
 
 __all__ = [
-    "METHODS", "PROFILES", "Method", "Profile", "ResultsStore", "RunSpec", "aggregate", "build_grid",
-    "check_claims", "plot_curves", "read_run", "run_benchmark", "run_grid", "run_one", "train_command",
+    "METHODS",
+    "PROFILES",
+    "Method",
+    "Profile",
+    "ResultsStore",
+    "RunSpec",
+    "aggregate",
+    "build_grid",
+    "check_claims",
+    "plot_curves",
+    "read_run",
+    "run_benchmark",
+    "run_grid",
+    "run_one",
+    "train_command",
     "write_report",
 ]
 
 
-def write_report(out: str | Path, profile: Profile, specs: list[RunSpec], commands: list[str],
-                 docs: str | Path | None = None) -> Path:
+def write_report(
+    out: str | Path, profile: Profile, specs: list[RunSpec], commands: list[str], docs: str | Path | None = None
+) -> Path:
     """Tables, figure and results markdown of whatever has finished in ``out``.
 
     :param out: the results store folder
@@ -47,7 +61,9 @@ def write_report(out: str | Path, profile: Profile, specs: list[RunSpec], comman
     write_csv(curve_rows(results), out / "curves.csv")
     figure = out / "curves.png"
     if any(r["eval"]["env_steps"] for r in results):
-        plot_curves(results, figure, title=f"sb3-skip benchmark, profile {profile.name}, {specs[0].env_steps:,} env steps per run")
+        plot_curves(
+            results, figure, title=f"sb3-skip benchmark, profile {profile.name}, {specs[0].env_steps:,} env steps per run"
+        )
     targets = [out / "results.md"] + ([Path(docs)] if docs else [])
     for target in targets:
         relative = Path(_relpath(figure, target.parent))
@@ -60,11 +76,22 @@ def _relpath(path: Path, start: Path) -> str:
     return os.path.relpath(path.resolve(), start.resolve())
 
 
-def run_benchmark(profile: str, out: str | Path, workers: int = 1, ray_address: str | None = None,
-                  skills_dir: str | Path | None = None, dataset: str | None = None,
-                  methods: list[str] | None = None, tasks: list[str] | None = None, seeds: list[int] | None = None,
-                  env_steps: int | None = None, docs: str | Path | None = None, report_only: bool = False,
-                  command: list[str] | None = None, report: Callable[[str], None] = print) -> Path:
+def run_benchmark(
+    profile: str,
+    out: str | Path,
+    workers: int = 1,
+    ray_address: str | None = None,
+    skills_dir: str | Path | None = None,
+    dataset: str | None = None,
+    methods: list[str] | None = None,
+    tasks: list[str] | None = None,
+    seeds: list[int] | None = None,
+    env_steps: int | None = None,
+    docs: str | Path | None = None,
+    report_only: bool = False,
+    command: list[str] | None = None,
+    report: Callable[[str], None] = print,
+) -> Path:
     """Run (or resume) a profile's grid, then write the tables, the figure and the results markdown.
 
     :param profile: ``quick`` or ``paper``
@@ -87,8 +114,18 @@ def run_benchmark(profile: str, out: str | Path, workers: int = 1, ray_address: 
     chosen = PROFILES[profile]
     specs = build_grid(chosen, methods, tasks, seeds, env_steps)
     skills_dir = Path(skills_dir) if skills_dir else Path(out) / "skills"
-    invocation = ["sb3-skip", "benchmark", "--profile", profile, "--out", str(out), "--workers", str(workers),
-                  "--skills-dir", str(skills_dir)]
+    invocation = [
+        "sb3-skip",
+        "benchmark",
+        "--profile",
+        profile,
+        "--out",
+        str(out),
+        "--workers",
+        str(workers),
+        "--skills-dir",
+        str(skills_dir),
+    ]
     for flag, value in (("--dataset", dataset), ("--env-steps", env_steps)):
         if value is not None:
             invocation += [flag, str(value)]

@@ -19,8 +19,8 @@ Demonstrations are made fresh with seeds that no dataset collection uses (see
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import mujoco
 import numpy as np
@@ -49,11 +49,15 @@ def check_seeds_unused(seeds: Sequence[int], dataset_seeds: Sequence[int]) -> No
     """Raise if any fidelity seed generated an episode of the training dataset."""
     clash = sorted(set(int(s) for s in seeds) & set(int(s) for s in dataset_seeds))
     if clash:
-        raise ValueError(f"Fidelity demonstration seeds {clash[:5]} are in the training dataset; "
-                         "change FIDELITY_SEED_BASE so held-out demonstrations stay held out.")
+        raise ValueError(
+            f"Fidelity demonstration seeds {clash[:5]} are in the training dataset; "
+            "change FIDELITY_SEED_BASE so held-out demonstrations stay held out."
+        )
 
 
-def fresh_demonstrations(env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE) -> list[EpisodeRecord]:
+def fresh_demonstrations(
+    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE
+) -> list[EpisodeRecord]:
     """``count`` scripted demonstrations of ``subtask`` from the kitchen's start state that complete it.
 
     :param env: a kitchen env (any task; the demonstration sets its own subtask)
@@ -98,8 +102,9 @@ def _restore(env: KitchenTaskEnv, demo: EpisodeRecord, step: int) -> np.ndarray:
     return obs
 
 
-def _run_skill(env: KitchenTaskEnv, decoder: SkillDecoder, obs: np.ndarray, z: np.ndarray, steps: int,
-               watch: str | None = None) -> tuple[np.ndarray, bool]:
+def _run_skill(
+    env: KitchenTaskEnv, decoder: SkillDecoder, obs: np.ndarray, z: np.ndarray, steps: int, watch: str | None = None
+) -> tuple[np.ndarray, bool]:
     """Execute skill z for ``steps`` env steps; also whether subtask ``watch`` was done at some step."""
     decoder.start(z)
     done = False
@@ -187,7 +192,9 @@ class SubtaskFidelity:
         }
 
 
-def subtask_fidelity(decoder: SkillDecoder, subtask: str, demos: Sequence[EpisodeRecord], env: KitchenTaskEnv | None = None) -> SubtaskFidelity:
+def subtask_fidelity(
+    decoder: SkillDecoder, subtask: str, demos: Sequence[EpisodeRecord], env: KitchenTaskEnv | None = None
+) -> SubtaskFidelity:
     """Posterior replay and one-skill fidelity of ``decoder`` on demonstrations of ``subtask``."""
     env = env or KitchenTaskEnv(SUBTASKS)
     completed, ee, grip = 0, [], []
@@ -199,8 +206,7 @@ def subtask_fidelity(decoder: SkillDecoder, subtask: str, demos: Sequence[Episod
     return SubtaskFidelity(subtask, len(demos), completed, np.concatenate(ee), np.concatenate(grip))
 
 
-def prior_task_rollouts(decoder: SkillDecoder, task: str, episodes: int, seed: int = 0,
-                        max_steps: int | None = None) -> dict:
+def prior_task_rollouts(decoder: SkillDecoder, task: str, episodes: int, seed: int = 0, max_steps: int | None = None) -> dict:
     """Episodes of prior-sampled skills on a kitchen task (no RL), counted in the task's order and in any order.
 
     :param decoder: the skills

@@ -59,8 +59,7 @@ METHODS: dict[str, Method] = {
         Method("skip-no-feedback", "SkiP w/o extraction feedback", "sac", "none", "preferences"),
         Method("skip-sparse", "SkiP + learned sparse reward", "sac", "skip", "sparse"),
         Method("flat-prior", "flat prior (true reward)", "flat_sac", "flat", "true", atomic=True),
-        Method("atomic-pref", "atomic preferences (PEBBLE)", "atomic_sac", None, "preferences",
-               atomic=True, needs_dataset=True),
+        Method("atomic-pref", "atomic preferences (PEBBLE)", "atomic_sac", None, "preferences", atomic=True, needs_dataset=True),
         Method("oracle", "SPiRL oracle (true reward)", "sac", "oracle", "true"),
     )
 }
@@ -155,12 +154,17 @@ class RunSpec:
         return {**asdict(self), "extra": list(self.extra)}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "RunSpec":
+    def from_dict(cls, data: dict) -> RunSpec:
         return cls(**{**data, "extra": tuple(data.get("extra", ()))})
 
 
-def build_grid(profile: Profile, methods: list[str] | None = None, tasks: list[str] | None = None,
-               seeds: list[int] | None = None, env_steps: int | None = None) -> list[RunSpec]:
+def build_grid(
+    profile: Profile,
+    methods: list[str] | None = None,
+    tasks: list[str] | None = None,
+    seeds: list[int] | None = None,
+    env_steps: int | None = None,
+) -> list[RunSpec]:
     """The runs of a profile, optionally narrowed (``methods`` / ``tasks`` / ``seeds``) or resized.
 
     :return: run specs, ordered task by task, seed by seed, method by method (so a partly finished
@@ -183,13 +187,22 @@ def build_grid(profile: Profile, methods: list[str] | None = None, tasks: list[s
         for seed in seeds:
             for name in methods:
                 factor = METHODS[name].label_factor
-                runs.append(RunSpec(name, code, seed, budget, profile.label_budget * factor,
-                                    profile.query_batch * factor, profile.eval_every, profile.eval_episodes))
+                runs.append(
+                    RunSpec(
+                        name,
+                        code,
+                        seed,
+                        budget,
+                        profile.label_budget * factor,
+                        profile.query_batch * factor,
+                        profile.eval_every,
+                        profile.eval_episodes,
+                    )
+                )
     return runs
 
 
-def train_command(spec: RunSpec, log_folder: str | Path, skills: str | None,
-                  dataset: str | None = None) -> list[str]:
+def train_command(spec: RunSpec, log_folder: str | Path, skills: str | None, dataset: str | None = None) -> list[str]:
     """The ``sb3-skip train`` arguments (after ``sb3-skip``) of one run.
 
     :param spec: the run
@@ -206,15 +219,26 @@ def train_command(spec: RunSpec, log_folder: str | Path, skills: str | None,
     if skills is not None:
         args += ["--skills", str(skills)]
     if method.reward != "true":
-        args += ["--teacher", "scripted", "--label-budget", str(spec.label_budget),
-                 "--query-batch", str(spec.query_batch)]
+        args += ["--teacher", "scripted", "--label-budget", str(spec.label_budget), "--query-batch", str(spec.query_batch)]
     if method.needs_dataset:
         if dataset is None:
             raise ValueError(f"Method {spec.method} pre-trains on the offline dataset: pass --dataset.")
         args += ["--bc-dataset", str(dataset)]
-    args += ["-n", str(agent_steps), "-f", str(log_folder), "--seed", str(spec.seed),
-             "--eval-freq", str(eval_freq), "--eval-episodes", str(spec.eval_episodes), "--num-threads", "1",
-             *spec.extra]
+    args += [
+        "-n",
+        str(agent_steps),
+        "-f",
+        str(log_folder),
+        "--seed",
+        str(spec.seed),
+        "--eval-freq",
+        str(eval_freq),
+        "--eval-episodes",
+        str(spec.eval_episodes),
+        "--num-threads",
+        "1",
+        *spec.extra,
+    ]
     return args
 
 

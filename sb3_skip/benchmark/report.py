@@ -12,8 +12,9 @@ import csv
 import io
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -38,13 +39,21 @@ def run_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for r in results:
         spec = r["spec"]
-        rows.append({
-            "method": spec["method"], "task": spec["task"], "seed": spec["seed"], "env_steps": spec["env_steps"],
-            "final_subtasks": r.get("final_subtasks"), "final_success": r.get("final_success"),
-            "best_success": r.get("best_success"), "labels_used": r.get("labels_used"),
-            "train_episodes": len(r["train"]["env_steps"]), "wall_min": round(r["wall_s"] / 60, 1),
-            "cpu_min": None if r.get("cpu_s") is None else round(r["cpu_s"] / 60, 1),
-        })
+        rows.append(
+            {
+                "method": spec["method"],
+                "task": spec["task"],
+                "seed": spec["seed"],
+                "env_steps": spec["env_steps"],
+                "final_subtasks": r.get("final_subtasks"),
+                "final_success": r.get("final_success"),
+                "best_success": r.get("best_success"),
+                "labels_used": r.get("labels_used"),
+                "train_episodes": len(r["train"]["env_steps"]),
+                "wall_min": round(r["wall_s"] / 60, 1),
+                "cpu_min": None if r.get("cpu_s") is None else round(r["cpu_s"] / 60, 1),
+            }
+        )
     return sorted(rows, key=lambda row: (list(TASKS).index(row["task"]), _method_order(row["method"]), row["seed"]))
 
 
@@ -62,11 +71,19 @@ def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         subtasks, subtasks_se = _mean_se([r["final_subtasks"] for r in rows])
         success, success_se = _mean_se([r["final_success"] for r in rows])
         labels = [r["labels_used"] for r in rows if r["labels_used"] is not None]
-        table.append({
-            "task": task, "method": method, "seeds": len(rows), "env_steps": rows[0]["env_steps"],
-            "subtasks": subtasks, "subtasks_se": subtasks_se, "success": success, "success_se": success_se,
-            "labels_used": float(np.mean(labels)) if labels else None,
-        })
+        table.append(
+            {
+                "task": task,
+                "method": method,
+                "seeds": len(rows),
+                "env_steps": rows[0]["env_steps"],
+                "subtasks": subtasks,
+                "subtasks_se": subtasks_se,
+                "success": success,
+                "success_se": success_se,
+                "labels_used": float(np.mean(labels)) if labels else None,
+            }
+        )
     return sorted(table, key=lambda row: (list(TASKS).index(row["task"]), _method_order(row["method"])))
 
 
@@ -86,8 +103,16 @@ def curve_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for r in results:
         spec = r["spec"]
         for steps, subtasks, success in zip(r["eval"]["env_steps"], r["eval"]["subtasks"], r["eval"]["success"]):
-            rows.append({"method": spec["method"], "task": spec["task"], "seed": spec["seed"],
-                         "env_steps": steps, "subtasks": subtasks, "success": success})
+            rows.append(
+                {
+                    "method": spec["method"],
+                    "task": spec["task"],
+                    "seed": spec["seed"],
+                    "env_steps": steps,
+                    "subtasks": subtasks,
+                    "success": success,
+                }
+            )
     return rows
 
 
@@ -124,8 +149,12 @@ def plot_curves(results: list[dict[str, Any]], path: str | Path, title: str = ""
             ax.plot(steps, mean, color=colours[method], label=f"{label} (n={len(by_task[task][method])})")
             ax.fill_between(steps, mean - se, mean + se, color=colours[method], alpha=0.2)
         n = len(TASKS[task].subtasks)
-        ax.set(title=f"{task}: {', '.join(TASKS[task].subtasks)}", xlabel="env steps",
-               ylabel="subtasks completed (eval)", ylim=(-0.05, n + 0.05))
+        ax.set(
+            title=f"{task}: {', '.join(TASKS[task].subtasks)}",
+            xlabel="env steps",
+            ylabel="subtasks completed (eval)",
+            ylim=(-0.05, n + 0.05),
+        )
         ax.grid(alpha=0.3)
     for ax in axes[0]:  # each panel lists its own methods (a task may have fewer runs)
         ax.legend(fontsize=7, loc="upper left")
@@ -149,8 +178,10 @@ def check_claims(table: list[dict[str, Any]]) -> list[tuple[str, str]]:
     if pairs:
         level = [t for t, s, o in pairs if s["subtasks"] > 0 and s["subtasks"] >= AT_LEVEL * o["subtasks"]]
         neither = [t for t, s, o in pairs if s["subtasks"] == 0 and o["subtasks"] == 0]
-        verdict = (f"at the oracle's level on {len(level)} of {len(pairs)} measured tasks ({', '.join(level) or 'none'}; "
-                   f"rule: final subtasks above 0 and >= {AT_LEVEL:.0%} of the oracle's)")
+        verdict = (
+            f"at the oracle's level on {len(level)} of {len(pairs)} measured tasks ({', '.join(level) or 'none'}; "
+            f"rule: final subtasks above 0 and >= {AT_LEVEL:.0%} of the oracle's)"
+        )
         if neither:
             verdict += f"; neither completed a subtask on {', '.join(neither)}"
         if len(pairs) == len(TASKS):
@@ -160,8 +191,10 @@ def check_claims(table: list[dict[str, Any]]) -> list[tuple[str, str]]:
     rows = [(t, r) for t, r in rows if r]
     if rows:
         solved = [t for t, r in rows if r["success"] >= SOLVED]
-        verdict = (f"solved {len(solved)} of {len(rows)} measured tasks ({', '.join(solved) or 'none'}; "
-                   f"solved = final success >= {SOLVED:.0%}); " + ("holds" if not solved else "does not hold"))
+        verdict = (
+            f"solved {len(solved)} of {len(rows)} measured tasks ({', '.join(solved) or 'none'}; "
+            f"solved = final success >= {SOLVED:.0%}); " + ("holds" if not solved else "does not hold")
+        )
         claims.append(("Without feedback in extraction no task is solved", verdict))
     pairs = [(t, _final(table, t, "skip"), _final(table, t, "skip-sparse")) for t in TASKS]
     pairs = [(t, s, c) for t, s, c in pairs if s and c]
@@ -182,14 +215,20 @@ def _fmt(mean: float, se: float, percent: bool = False) -> str:
     return f"{mean:.2f} +- {se:.2f}"
 
 
-def results_markdown(results: list[dict[str, Any]], profile: Profile, specs: list[RunSpec], commands: list[str],
-                     figure: str) -> str:
+def results_markdown(
+    results: list[dict[str, Any]], profile: Profile, specs: list[RunSpec], commands: list[str], figure: str
+) -> str:
     """The text of ``docs/results.md`` for the finished ``results`` of the grid ``specs``."""
     table = aggregate(results)
     done = {RunSpec.from_dict(r["spec"]).run_id for r in results}
     missing = [s.run_id for s in specs if s.run_id not in done]
-    grid = {"methods": list(dict.fromkeys(s.method for s in specs)), "tasks": list(dict.fromkeys(s.task for s in specs)),
-            "seeds": sorted({s.seed for s in specs}), "env_steps": specs[0].env_steps, "runs": len(specs)}
+    grid = {
+        "methods": list(dict.fromkeys(s.method for s in specs)),
+        "tasks": list(dict.fromkeys(s.task for s in specs)),
+        "seeds": sorted({s.seed for s in specs}),
+        "env_steps": specs[0].env_steps,
+        "runs": len(specs),
+    }
     lines = [
         "# Results: SkiP and its baselines on the kitchen tasks",
         "",
@@ -201,8 +240,12 @@ def results_markdown(results: list[dict[str, Any]], profile: Profile, specs: lis
         f"{profile.label_budget:,} execution labels per preference run (x3 for SkiP 3x). "
         f"{len(results)} of {grid['runs']} runs finished.",
         "",
-        f"The profile: {profile.note}" + ("" if grid["env_steps"] == profile.env_steps else
-                                          f" (This grid's budget was set with --env-steps {grid['env_steps']}.)"),
+        f"The profile: {profile.note}"
+        + (
+            ""
+            if grid["env_steps"] == profile.env_steps
+            else f" (This grid's budget was set with --env-steps {grid['env_steps']}.)"
+        ),
         "",
         "Final = mean of a run's last three evaluations (10 deterministic episodes each, true task reward),",
         "then mean +- standard error over seeds. Labels used = teacher answers during execution (skill",
@@ -214,18 +257,32 @@ def results_markdown(results: list[dict[str, Any]], profile: Profile, specs: lis
     for row in table:
         label = METHODS[row["method"]].label if row["method"] in METHODS else row["method"]
         labels = "-" if row["labels_used"] is None else f"{row['labels_used']:.0f}"
-        lines.append(f"| {row['task']} | {label} | {row['seeds']} | {row['env_steps']:,} | "
-                     f"{_fmt(row['subtasks'], row['subtasks_se'])} | {_fmt(row['success'], row['success_se'], True)} | {labels} |")
+        lines.append(
+            f"| {row['task']} | {label} | {row['seeds']} | {row['env_steps']:,} | "
+            f"{_fmt(row['subtasks'], row['subtasks_se'])} | {_fmt(row['success'], row['success_se'], True)} | {labels} |"
+        )
     lines += ["", f"![learning curves]({figure})", "", "## The paper's claims, here", ""]
     claims = check_claims(table)
     lines += [f"- **{claim}**: {verdict}." for claim, verdict in claims] or ["- No claim can be checked yet."]
     if missing:
-        shown = ", ".join(missing) if len(missing) <= 12 else ", ".join(
-            f"{name} {sum(1 for m in missing if m.startswith(name + '__'))}" for name in grid["methods"])
+        shown = (
+            ", ".join(missing)
+            if len(missing) <= 12
+            else ", ".join(f"{name} {sum(1 for m in missing if m.startswith(name + '__'))}" for name in grid["methods"])
+        )
         lines += ["", f"Runs of the grid not finished yet ({len(missing)}): {shown}."]
-    lines += ["", "## Commands", "", "```bash", *commands, "```", "",
-              "Per run (`runs/<method>__<task>__seed<S>/`): `spec.json`, `train.log` (the `sb3-skip train` command",
-              "and its output), the zoo's folder (`evaluations.npz`, monitor CSV, config), `result.json`.",
-              "`results.csv` (one row per run), `summary.csv` (per method and task) and `curves.csv` (every",
-              "evaluation) hold the numbers above.", ""]
+    lines += [
+        "",
+        "## Commands",
+        "",
+        "```bash",
+        *commands,
+        "```",
+        "",
+        "Per run (`runs/<method>__<task>__seed<S>/`): `spec.json`, `train.log` (the `sb3-skip train` command",
+        "and its output), the zoo's folder (`evaluations.npz`, monitor CSV, config), `result.json`.",
+        "`results.csv` (one row per run), `summary.csv` (per method and task) and `curves.csv` (every",
+        "evaluation) hold the numbers above.",
+        "",
+    ]
     return "\n".join(lines)

@@ -12,9 +12,10 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -103,8 +104,9 @@ def _wait(process: subprocess.Popen) -> tuple[int, float | None]:
     return process.returncode, round(usage.ru_utime + usage.ru_stime, 1)
 
 
-def run_one(spec_dict: dict[str, Any], root: str, skills: dict[str, str | None], dataset: str | None,
-            command: list[str] | None = None) -> dict[str, Any]:
+def run_one(
+    spec_dict: dict[str, Any], root: str, skills: dict[str, str | None], dataset: str | None, command: list[str] | None = None
+) -> dict[str, Any]:
     """Run one grid cell to the end and record its result (also what a Ray task calls).
 
     :param spec_dict: :meth:`RunSpec.to_dict`
@@ -131,15 +133,27 @@ def run_one(spec_dict: dict[str, Any], root: str, skills: dict[str, str | None],
     wall = time.time() - start
     if rc != 0:
         return {"run_id": spec.run_id, "error": f"exit status {rc}; see {run_dir / 'train.log'}", "wall_s": wall}
-    result = {"run_id": spec.run_id, "command": ["sb3-skip", *args], "wall_s": round(wall, 1), "cpu_s": cpu,
-              **read_run(run_dir, spec)}
+    result = {
+        "run_id": spec.run_id,
+        "command": ["sb3-skip", *args],
+        "wall_s": round(wall, 1),
+        "cpu_s": cpu,
+        **read_run(run_dir, spec),
+    }
     store.finish(spec, result)
     return result
 
 
-def run_grid(specs: Iterable[RunSpec], root: str | Path, skills: dict[str, str | None], dataset: str | None = None,
-             workers: int = 1, ray_address: str | None = None, command: list[str] | None = None,
-             report: Callable[[str], None] = print) -> list[dict[str, Any]]:
+def run_grid(
+    specs: Iterable[RunSpec],
+    root: str | Path,
+    skills: dict[str, str | None],
+    dataset: str | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
+    command: list[str] | None = None,
+    report: Callable[[str], None] = print,
+) -> list[dict[str, Any]]:
     """Run every unfinished run of ``specs``; finished ones are skipped.
 
     :param specs: the grid
@@ -175,12 +189,21 @@ def _progress_line(result: dict[str, Any], done: int, total: int) -> str:
         return f"[{done}/{total}] {result['run_id']} FAILED: {result['error']}"
     success = result.get("final_success")
     shown = "n/a" if success is None else f"{success:.0%}"
-    return (f"[{done}/{total}] {result['run_id']}: final success {shown}, "
-            f"labels {result.get('labels_used')}, {result['wall_s'] / 60:.1f} min")
+    return (
+        f"[{done}/{total}] {result['run_id']}: final success {shown}, "
+        f"labels {result.get('labels_used')}, {result['wall_s'] / 60:.1f} min"
+    )
 
 
-def _run_on_ray(todo: list[RunSpec], root: str, skills: dict[str, str | None], dataset: str | None,
-                address: str, command: list[str] | None, report: Callable[[str], None]) -> list[dict[str, Any]]:
+def _run_on_ray(
+    todo: list[RunSpec],
+    root: str,
+    skills: dict[str, str | None],
+    dataset: str | None,
+    address: str,
+    command: list[str] | None,
+    report: Callable[[str], None],
+) -> list[dict[str, Any]]:
     try:
         import ray
     except ImportError as e:

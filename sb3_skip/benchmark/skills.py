@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Callable, Iterable
 
 #: ``sb3-skip extract`` options per skill key (see README, "Skill extraction").
 EXTRACT_ARGS: dict[str, list[str]] = {
@@ -27,8 +27,13 @@ def checkpoint_path(skills_dir: str | Path, key: str) -> Path:
     return Path(skills_dir) / f"skills-{key}.pt"
 
 
-def prepare_skills(keys: Iterable[str], skills_dir: str | Path, dataset: str | None,
-                   report: Callable[[str], None] = print, command: list[str] | None = None) -> dict[str, str | None]:
+def prepare_skills(
+    keys: Iterable[str],
+    skills_dir: str | Path,
+    dataset: str | None,
+    report: Callable[[str], None] = print,
+    command: list[str] | None = None,
+) -> dict[str, str | None]:
     """Checkpoint path per skill key, extracting the missing ones (collecting the dataset first if needed).
 
     :param keys: skill keys the grid's methods use
@@ -51,13 +56,16 @@ def prepare_skills(keys: Iterable[str], skills_dir: str | Path, dataset: str | N
             paths[key] = None  # the embedded default
             continue
         if dataset is None:
-            raise ValueError(f"No {path}: pass --dataset DIR so the benchmark can extract it, or make it with "
-                             f"`sb3-skip extract --dataset DIR --out {path} {' '.join(EXTRACT_ARGS[key])}`.")
+            raise ValueError(
+                f"No {path}: pass --dataset DIR so the benchmark can extract it, or make it with "
+                f"`sb3-skip extract --dataset DIR --out {path} {' '.join(EXTRACT_ARGS[key])}`."
+            )
         if not Path(dataset).exists():
             report(f"benchmark: collecting the offline dataset at {dataset} (sb3-skip collect)")
             subprocess.run([*prefix, "collect", "--out", str(dataset)], check=True, env=env)
         report(f"benchmark: extracting {path} ({' '.join(EXTRACT_ARGS[key])})")
-        subprocess.run([*prefix, "extract", "--dataset", str(dataset), "--out", str(path), *EXTRACT_ARGS[key]],
-                       check=True, env=env)
+        subprocess.run(
+            [*prefix, "extract", "--dataset", str(dataset), "--out", str(path), *EXTRACT_ARGS[key]], check=True, env=env
+        )
         paths[key] = str(path.resolve())
     return paths

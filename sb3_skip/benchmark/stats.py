@@ -8,8 +8,9 @@ the other, and an exact permutation test of the difference of their means.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from math import comb
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -13,8 +13,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from sb3_skip.benchmark.grid import RunSpec, check_run_id
 from sb3_skip.atomic import atomic_write_bytes
+from sb3_skip.benchmark.grid import RunSpec, check_run_id
 
 RESULT_FILE = "result.json"
 SPEC_FILE = "spec.json"
@@ -48,9 +48,11 @@ class ResultsStore:
             stored = json.load(f)["spec"]
         if stored != spec.to_dict():
             changed = {k: (stored.get(k), v) for k, v in spec.to_dict().items() if stored.get(k) != v}
-            raise ValueError(f"Run {spec.run_id} in {self.root} was made with other settings "
-                             f"({', '.join(f'{k}: {a} there, {b} now' for k, (a, b) in changed.items())}); "
-                             "use another --out, or the same profile and options.")
+            raise ValueError(
+                f"Run {spec.run_id} in {self.root} was made with other settings "
+                f"({', '.join(f'{k}: {a} there, {b} now' for k, (a, b) in changed.items())}); "
+                "use another --out, or the same profile and options."
+            )
         return True
 
     def start(self, spec: RunSpec) -> Path:

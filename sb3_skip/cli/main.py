@@ -103,29 +103,55 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
     defaults = ExtractionConfig(dataset="", out="")
     parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
     parser.add_argument("--out", default="skills.pt", help="skill checkpoint to write")
-    parser.add_argument("--weighting", choices=WEIGHTINGS, default=defaults.weighting,
-                        help="skip: classifier probability; exp: exp(p / T); none: no feedback (ablation)")
+    parser.add_argument(
+        "--weighting",
+        choices=WEIGHTINGS,
+        default=defaults.weighting,
+        help="skip: classifier probability; exp: exp(p / T); none: no feedback (ablation)",
+    )
     parser.add_argument("--temperature", type=float, default=defaults.temperature, help="T of --weighting exp")
-    parser.add_argument("--sampling", choices=SAMPLINGS, default=defaults.sampling,
-                        help="uniform: every trajectory alike; weighted: draw trajectories in proportion to "
-                        "their weight, importance-corrected (same objective, fuller batches)")
-    parser.add_argument("--label-fraction", type=float, default=defaults.label_fraction,
-                        help="share of trajectories the simulated teacher labels")
-    parser.add_argument("--teacher", choices=("simulated", "store"), default=defaults.teacher,
-                        help="simulated: label from the recorded source; store: use only labels already in --labels")
+    parser.add_argument(
+        "--sampling",
+        choices=SAMPLINGS,
+        default=defaults.sampling,
+        help="uniform: every trajectory alike; weighted: draw trajectories in proportion to "
+        "their weight, importance-corrected (same objective, fuller batches)",
+    )
+    parser.add_argument(
+        "--label-fraction", type=float, default=defaults.label_fraction, help="share of trajectories the simulated teacher labels"
+    )
+    parser.add_argument(
+        "--teacher",
+        choices=("simulated", "store"),
+        default=defaults.teacher,
+        help="simulated: label from the recorded source; store: use only labels already in --labels",
+    )
     parser.add_argument("--labels", default=None, help="label store (SQLite); default OUT.run/labels.db")
     parser.add_argument("--expert-only", action="store_true", help="train on expert trajectories only (oracle skills)")
     parser.add_argument("--expert-dataset", default=None, help="another dataset (e.g. D4RL/kitchen/mixed-v2) added as experts")
-    parser.add_argument("--model", dest="kind", choices=("skills", "flat"), default=defaults.kind,
-                        help="skills: skill VAE + prior; flat: single-step behaviour prior (baseline)")
+    parser.add_argument(
+        "--model",
+        dest="kind",
+        choices=("skills", "flat"),
+        default=defaults.kind,
+        help="skills: skill VAE + prior; flat: single-step behaviour prior (baseline)",
+    )
     parser.add_argument("--decoder", choices=("closed_loop", "open_loop"), default=defaults.decoder)
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
-    parser.add_argument("--classifier-input", choices=CLASSIFIER_INPUTS, default=defaults.classifier_input,
-                        help="what the classifier sees of a window: its actions, or states and actions (the paper's)")
+    parser.add_argument(
+        "--classifier-input",
+        choices=CLASSIFIER_INPUTS,
+        default=defaults.classifier_input,
+        help="what the classifier sees of a window: its actions, or states and actions (the paper's)",
+    )
     parser.add_argument("--batch-size", type=_positive_int, default=defaults.batch_size)
-    parser.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=defaults.lr_schedule,
-                        help="skill-model learning rate: constant, or cosine decay to 0 at --steps")
+    parser.add_argument(
+        "--lr-schedule",
+        choices=LR_SCHEDULES,
+        default=defaults.lr_schedule,
+        help="skill-model learning rate: constant, or cosine decay to 0 at --steps",
+    )
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.set_defaults(func=_run_extract)
 
@@ -180,44 +206,78 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         "(sb3_skip/zoo_configs). Arguments not listed here go to rl_zoo3.train unchanged "
         "(-n STEPS, -f LOG_FOLDER, --seed S, -params k:v, --eval-freq, -optimize, ...).",
     )
-    parser.add_argument("--algo", default="sac",
-                        help="sac (prior-regularised SAC), tqc, td3 or ppo in skill space; the action-space baselines: "
-                        "flat_sac (SAC regularised toward a flat behaviour prior, --skills FLAT.pt) and atomic_sac "
-                        "(SB3 SAC, actor pre-trained by behaviour cloning with --bc-dataset)")
+    parser.add_argument(
+        "--algo",
+        default="sac",
+        help="sac (prior-regularised SAC), tqc, td3 or ppo in skill space; the action-space baselines: "
+        "flat_sac (SAC regularised toward a flat behaviour prior, --skills FLAT.pt) and atomic_sac "
+        "(SB3 SAC, actor pre-trained by behaviour cloning with --bc-dataset)",
+    )
     parser.add_argument("--env", required=True, help="a kitchen task id, e.g. KitchenMicrowave-v0")
-    parser.add_argument("--skills", default=None, help="skill checkpoint; default: the embedded SkiP skills; for "
-                        "flat_sac the flat behaviour prior of `sb3-skip extract --model flat --expert-only --weighting none` (required)")
-    parser.add_argument("--reward", choices=("true", "preferences", "sparse"), default="true",
-                        help="true: the task's reward; preferences: a reward learned from a teacher's preferences "
-                        "over skill segments (SkiP); sparse: the paper's ablation, a learned sparse subtask-completion "
-                        "reward from the same number of labels on single states; hyperparameters in "
-                        "zoo_configs/preferences.yml (its sparse_reward block for sparse)")
+    parser.add_argument(
+        "--skills",
+        default=None,
+        help="skill checkpoint; default: the embedded SkiP skills; for "
+        "flat_sac the flat behaviour prior of `sb3-skip extract --model flat --expert-only --weighting none` (required)",
+    )
+    parser.add_argument(
+        "--reward",
+        choices=("true", "preferences", "sparse"),
+        default="true",
+        help="true: the task's reward; preferences: a reward learned from a teacher's preferences "
+        "over skill segments (SkiP); sparse: the paper's ablation, a learned sparse subtask-completion "
+        "reward from the same number of labels on single states; hyperparameters in "
+        "zoo_configs/preferences.yml (its sparse_reward block for sparse)",
+    )
     bc = parser.add_argument_group("behaviour-cloning pre-training (atomic_sac)")
-    bc.add_argument("--bc-dataset", default=None,
-                    help="dataset folder or Minari id whose expert transitions the actor is fitted to before RL")
-    bc.add_argument("--bc-steps", type=_non_negative_int, default=None,
-                    help="pre-training gradient steps (default: atomic_sac.yml's, 10000; 0 = none)")
+    bc.add_argument(
+        "--bc-dataset", default=None, help="dataset folder or Minari id whose expert transitions the actor is fitted to before RL"
+    )
+    bc.add_argument(
+        "--bc-steps",
+        type=_non_negative_int,
+        default=None,
+        help="pre-training gradient steps (default: atomic_sac.yml's, 10000; 0 = none)",
+    )
     prefs = parser.add_argument_group("with --reward preferences (and, where noted, --reward sparse)")
-    prefs.add_argument("--teacher", choices=PREFERENCE_TEACHERS, default=None,
-                       help="scripted (= oracle) or a B-Pref noisy variant, or human (answers from the preference "
-                       "store, e.g. a labelling app); default scripted; sparse: scripted (= oracle) only")
-    prefs.add_argument("--label-budget", type=_positive_int, default=None,
-                       help="total queries (default 1000; sparse: queried states)")
+    prefs.add_argument(
+        "--teacher",
+        choices=PREFERENCE_TEACHERS,
+        default=None,
+        help="scripted (= oracle) or a B-Pref noisy variant, or human (answers from the preference "
+        "store, e.g. a labelling app); default scripted; sparse: scripted (= oracle) only",
+    )
+    prefs.add_argument(
+        "--label-budget", type=_positive_int, default=None, help="total queries (default 1000; sparse: queried states)"
+    )
     prefs.add_argument("--query-batch", type=_positive_int, default=None, help="queries per session (default 128; also sparse)")
-    prefs.add_argument("--session-every", type=_positive_int, default=None,
-                       help="agent steps between query sessions: skill steps (default 3333), env steps for "
-                       "atomic_sac and flat_sac (default 33330)")
-    prefs.add_argument("--sampling", choices=("uniform", "disagreement", "entropy"), default=None,
-                       help="query selection (default disagreement)")
-    prefs.add_argument("--min-answers", type=_positive_int, default=None,
-                       help="with a teacher that answers later (human): wait at the first session until this many "
-                       "answers are in (default: never wait)")
-    prefs.add_argument("--answer-wait-timeout", type=float, default=None,
-                       help="seconds --min-answers waits at most (default: no limit)")
-    prefs.add_argument("--preference-dir", default=None,
-                       help="labels, reward model, store and resumable state; default "
-                       "LOG_FOLDER/preferences/ALGO_ENV[_seedS] (sparse: LOG_FOLDER/sparse_reward/...); an existing "
-                       "state there is resumed")
+    prefs.add_argument(
+        "--session-every",
+        type=_positive_int,
+        default=None,
+        help="agent steps between query sessions: skill steps (default 3333), env steps for "
+        "atomic_sac and flat_sac (default 33330)",
+    )
+    prefs.add_argument(
+        "--sampling", choices=("uniform", "disagreement", "entropy"), default=None, help="query selection (default disagreement)"
+    )
+    prefs.add_argument(
+        "--min-answers",
+        type=_positive_int,
+        default=None,
+        help="with a teacher that answers later (human): wait at the first session until this many "
+        "answers are in (default: never wait)",
+    )
+    prefs.add_argument(
+        "--answer-wait-timeout", type=float, default=None, help="seconds --min-answers waits at most (default: no limit)"
+    )
+    prefs.add_argument(
+        "--preference-dir",
+        default=None,
+        help="labels, reward model, store and resumable state; default "
+        "LOG_FOLDER/preferences/ALGO_ENV[_seedS] (sparse: LOG_FOLDER/sparse_reward/...); an existing "
+        "state there is resumed",
+    )
     parser.set_defaults(func=_run_train, passthrough=True)
 
 
@@ -248,8 +308,15 @@ def _run_train(args: argparse.Namespace) -> int:
     if args.reward == "true":
         train(args.algo, args.env, args.skills, args.extra, bc=bc)
     else:
-        train(args.algo, args.env, args.skills, args.extra, reward=args.reward,
-              preferences={k: v for k, v in options.items() if v is not None}, bc=bc)
+        train(
+            args.algo,
+            args.env,
+            args.skills,
+            args.extra,
+            reward=args.reward,
+            preferences={k: v for k, v in options.items() if v is not None},
+            bc=bc,
+        )
     return 0
 
 
@@ -264,10 +331,13 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
         help="run a saved agent for N episodes, print the success table, optionally write a video",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--model", required=True, help="saved agent (.zip), e.g. logs/sac/KitchenMicrowave-v0_1/KitchenMicrowave-v0.zip")
+    parser.add_argument(
+        "--model", required=True, help="saved agent (.zip), e.g. logs/sac/KitchenMicrowave-v0_1/KitchenMicrowave-v0.zip"
+    )
     parser.add_argument("--env", required=True, help="the kitchen task id it was trained on")
-    parser.add_argument("--algo", default=None,
-                        help="zoo algorithm name it was trained with (default: read from the zoo run folder or the zip)")
+    parser.add_argument(
+        "--algo", default=None, help="zoo algorithm name it was trained with (default: read from the zoo run folder or the zip)"
+    )
     parser.add_argument("--skills", default=None, help="skill checkpoint; default: the one in the run's config.yml")
     parser.add_argument("--episodes", type=_positive_int, default=50)
     parser.add_argument("--seed", type=int, default=0)
@@ -307,8 +377,11 @@ def _add_label(subparsers: argparse._SubParsersAction) -> None:
         "--host requires the access token. With --export or --request-trajectories it does that and exits.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--store", required=True,
-                        help="SQLite store: the trainer's PREFERENCE_DIR/preferences.db, an extraction labels.db, or both in one")
+    parser.add_argument(
+        "--store",
+        required=True,
+        help="SQLite store: the trainer's PREFERENCE_DIR/preferences.db, an extraction labels.db, or both in one",
+    )
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
     parser.add_argument("--port", type=_positive_int, default=8000)
     parser.add_argument("--token", default=None, help="access token (default $SB3_SKIP_LABEL_TOKEN or a fresh one)")
@@ -318,12 +391,20 @@ def _add_label(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--trajectory-stride", type=_positive_int, default=2, help="render every n-th state of a trajectory")
     parser.add_argument("--instructions", default=None, help='JSON file {"TASK": "instruction text", "trajectories": "..."}')
     parser.add_argument("--no-render", action="store_true", help="do not run the clip worker")
-    parser.add_argument("--export", default=None, metavar="FILE",
-                        help="write the labels to FILE (.csv: one --kind; .json: both kinds unless --kind) and exit")
+    parser.add_argument(
+        "--export",
+        default=None,
+        metavar="FILE",
+        help="write the labels to FILE (.csv: one --kind; .json: both kinds unless --kind) and exit",
+    )
     parser.add_argument("--kind", choices=("preferences", "trajectories"), default=None, help="what --export writes")
-    parser.add_argument("--request-trajectories", default=None, metavar="DATASET",
-                        help="request labels for --label-fraction of DATASET's trajectories (for `sb3-skip extract "
-                        "--teacher store --labels STORE`) and exit")
+    parser.add_argument(
+        "--request-trajectories",
+        default=None,
+        metavar="DATASET",
+        help="request labels for --label-fraction of DATASET's trajectories (for `sb3-skip extract "
+        "--teacher store --labels STORE`) and exit",
+    )
     parser.add_argument("--label-fraction", type=float, default=0.1, help="share of trajectories --request-trajectories asks for")
     parser.add_argument("--seed", type=int, default=0, help="which trajectories --request-trajectories draws")
     parser.set_defaults(func=_run_label)
@@ -333,8 +414,10 @@ def _run_label(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     if Path(args.store).is_dir():
-        raise ValueError(f"--store {args.store} is a folder; give the SQLite file in it, e.g. "
-                         f"{Path(args.store) / 'preferences.db'} (a trainer's) or {Path(args.store) / 'labels.db'} (an extraction's).")
+        raise ValueError(
+            f"--store {args.store} is a folder; give the SQLite file in it, e.g. "
+            f"{Path(args.store) / 'preferences.db'} (a trainer's) or {Path(args.store) / 'labels.db'} (an extraction's)."
+        )
     if args.export:
         from sb3_skip.labelling.export import export_labels
 
@@ -350,16 +433,25 @@ def _run_label(args: argparse.Namespace) -> int:
         store = TrajectoryLabelStore(args.store)
         ids = request_trajectories(dataset, store, args.label_fraction, seed=args.seed, dataset_name=args.request_trajectories)
         counts = store.request_counts()
-        print(f"requested {len(ids)} new trajectory labels in {args.store} ({counts['requested']} requested, "
-              f"{counts['labelled']} labelled); label them with `sb3-skip label --store {args.store}`")
+        print(
+            f"requested {len(ids)} new trajectory labels in {args.store} ({counts['requested']} requested, "
+            f"{counts['labelled']} labelled); label them with `sb3-skip label --store {args.store}`"
+        )
         return 0
     from sb3_skip.labelling.clips import ClipSettings
     from sb3_skip.labelling.server import serve
 
-    settings = ClipSettings(width=args.clip_size, height=args.clip_size, fps=args.fps,
-                            trajectory_stride=args.trajectory_stride)
-    serve(args.store, host=args.host, port=args.port, token=args.token, clip_dir=args.clip_dir, settings=settings,
-          instructions=args.instructions, render=not args.no_render)
+    settings = ClipSettings(width=args.clip_size, height=args.clip_size, fps=args.fps, trajectory_stride=args.trajectory_stride)
+    serve(
+        args.store,
+        host=args.host,
+        port=args.port,
+        token=args.token,
+        clip_dir=args.clip_dir,
+        settings=settings,
+        instructions=args.instructions,
+        render=not args.no_render,
+    )
     return 0
 
 
@@ -385,8 +477,9 @@ def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-f", "--log-folder", default="logs/quickstart", help="the zoo's log folder")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--teacher", choices=PREFERENCE_TEACHERS[:-1], default="scripted", help="simulated teacher")
-    parser.add_argument("-n", "--agent-steps", type=_positive_int, default=q["agent_steps"],
-                        help="skills executed in training (x10 env steps)")
+    parser.add_argument(
+        "-n", "--agent-steps", type=_positive_int, default=q["agent_steps"], help="skills executed in training (x10 env steps)"
+    )
     parser.add_argument("--label-budget", type=_positive_int, default=q["label_budget"], help="preference labels at most")
     parser.add_argument("--eval-episodes", type=_positive_int, default=10, help="episodes per evaluation in training")
     parser.add_argument("--episodes", type=_positive_int, default=20, help="evaluation episodes at the end")
@@ -405,10 +498,28 @@ def _run_quickstart(args: argparse.Namespace) -> int:
     env_id, n = QUICKSTART["env"], args.agent_steps
     if n < 16:
         raise ValueError(f"--agent-steps must be at least 16 (warm-up, then query sessions), got {n}.")
-    zoo_args = ["-n", str(n), "-f", args.log_folder, "--seed", str(args.seed), "--eval-freq", str(n // 8),
-                "--eval-episodes", str(args.eval_episodes), "--num-threads", "1", "-params", f"learning_starts:{n // 4}"]
-    preferences = {"teacher": args.teacher, "label_budget": args.label_budget, "session_every": n // 8,
-                   "query_batch": max(1, args.label_budget // 7)}
+    zoo_args = [
+        "-n",
+        str(n),
+        "-f",
+        args.log_folder,
+        "--seed",
+        str(args.seed),
+        "--eval-freq",
+        str(n // 8),
+        "--eval-episodes",
+        str(args.eval_episodes),
+        "--num-threads",
+        "1",
+        "-params",
+        f"learning_starts:{n // 4}",
+    ]
+    preferences = {
+        "teacher": args.teacher,
+        "label_budget": args.label_budget,
+        "session_every": n // 8,
+        "query_batch": max(1, args.label_budget // 7),
+    }
     train("sac", env_id, None, zoo_args, reward="preferences", preferences=preferences)
     run = get_latest_run_id(str(Path(args.log_folder, "sac")), env_id)
     model_path = Path(args.log_folder, "sac", f"{env_id}_{run}", f"{env_id}.zip")
@@ -436,17 +547,27 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
         "curves.csv, curves.png and results.md (and --docs).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--profile", choices=("quick", "paper"), default="quick",
-                        help="quick: m and k, SkiP / SkiP without extraction feedback / oracle, one seed, about an "
-                        "hour on 2 cores; paper: every method and task, 3 seeds, the paper's budget")
+    parser.add_argument(
+        "--profile",
+        choices=("quick", "paper"),
+        default="quick",
+        help="quick: m and k, SkiP / SkiP without extraction feedback / oracle, one seed, about an "
+        "hour on 2 cores; paper: every method and task, 3 seeds, the paper's budget",
+    )
     parser.add_argument("--out", default="results", help="results store (resumed if it exists)")
     parser.add_argument("--workers", type=_positive_int, default=2, help="runs at once on this machine")
-    parser.add_argument("--ray-address", default=None,
-                        help="run on this Ray cluster (pip install 'sb3-skip[ray]'), one run per Ray task; --out "
-                        "must be on storage every node sees")
-    parser.add_argument("--skills-dir", default=None,
-                        help="folder with skills-{skip,none,oracle,flat}.pt (missing ones are extracted from "
-                        "--dataset); default OUT/skills; without --dataset skip = the embedded default")
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="run on this Ray cluster (pip install 'sb3-skip[ray]'), one run per Ray task; --out "
+        "must be on storage every node sees",
+    )
+    parser.add_argument(
+        "--skills-dir",
+        default=None,
+        help="folder with skills-{skip,none,oracle,flat}.pt (missing ones are extracted from "
+        "--dataset); default OUT/skills; without --dataset skip = the embedded default",
+    )
     parser.add_argument("--dataset", default=None, help="offline dataset (collected there if missing)")
     parser.add_argument("--methods", nargs="+", default=None, help="only these methods")
     parser.add_argument("--tasks", nargs="+", default=None, help="only these task codes (m k mk kb mkb kbc)")
@@ -460,9 +581,20 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
 def _run_benchmark(args: argparse.Namespace) -> int:
     from sb3_skip.benchmark import run_benchmark
 
-    path = run_benchmark(args.profile, args.out, workers=args.workers, ray_address=args.ray_address,
-                         skills_dir=args.skills_dir, dataset=args.dataset, methods=args.methods, tasks=args.tasks,
-                         seeds=args.seeds, env_steps=args.env_steps, docs=args.docs, report_only=args.report_only)
+    path = run_benchmark(
+        args.profile,
+        args.out,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        skills_dir=args.skills_dir,
+        dataset=args.dataset,
+        methods=args.methods,
+        tasks=args.tasks,
+        seeds=args.seeds,
+        env_steps=args.env_steps,
+        docs=args.docs,
+        report_only=args.report_only,
+    )
     print(f"wrote {path}")
     return 0
 
@@ -473,7 +605,13 @@ def _run_benchmark(args: argparse.Namespace) -> int:
 
 #: Functions that register one subcommand each, in the order ``--help`` lists them.
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
-    _add_collect, _add_extract, _add_train, _add_evaluate, _add_label, _add_quickstart, _add_benchmark,
+    _add_collect,
+    _add_extract,
+    _add_train,
+    _add_evaluate,
+    _add_label,
+    _add_quickstart,
+    _add_benchmark,
 )
 
 

@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from sb3_skip.envs.episode import EpisodeRecord
-from sb3_skip.envs.recording import EpisodeRecorder
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv
+from sb3_skip.envs.recording import EpisodeRecorder
 
 #: Standard deviation of the action noise in expert demonstrations ("small action noise").
 DEMO_ACTION_NOISE = 0.05
@@ -142,7 +142,9 @@ def collect_episodes(
     experts = _run_jobs(_expert_job, [(seed, i) for i in range(n_expert)], workers, "expert demos", progress)
     failed = [i for i, record in experts.items() if record is None]
     if failed:
-        raise RuntimeError(f"{len(failed)} expert demonstrations failed {MAX_DEMO_ATTEMPTS} attempts each (indices {failed[:10]}).")
+        raise RuntimeError(
+            f"{len(failed)} expert demonstrations failed {MAX_DEMO_ATTEMPTS} attempts each (indices {failed[:10]})."
+        )
     expert_records = [experts[i] for i in range(n_expert)]
     rng = np.random.default_rng(_episode_seed(seed, 2, 0))
     jobs = []

@@ -9,8 +9,9 @@ dataset recording, teachers).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -231,8 +232,7 @@ class KitchenTaskEnv(gym.Wrapper):
         qvel = np.zeros(NV) if qvel is None else np.asarray(qvel, dtype=np.float64)
         if qpos.shape != (NQ,) or qvel.shape != (NV,):
             raise ValueError(
-                f"reset options need qpos of shape ({NQ},) and qvel of shape ({NV},), "
-                f"got {qpos.shape} and {qvel.shape}."
+                f"reset options need qpos of shape ({NQ},) and qvel of shape ({NV},), got {qpos.shape} and {qvel.shape}."
             )
         kitchen.robot_env.set_state(qpos, qvel)
         # Recompute the observation; this also refreshes the robot's last observed qpos, which the

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 import gymnasium as gym
 import numpy as np
 
 from sb3_skip.envs.episode import EpisodeRecord
-from sb3_skip.envs.recording import EpisodeRecorder
 from sb3_skip.envs.kitchen import SUBTASKS, validate_subtasks
+from sb3_skip.envs.recording import EpisodeRecorder
 from sb3_skip.experts.motion import ExpertStyle, MotionContext
 from sb3_skip.experts.recipes import RECIPES
 

@@ -118,9 +118,7 @@ class ArmController:
         """End-effector site orientation (3x3, columns = site axes in world)."""
         return self.data.site_xmat[self.site_id].reshape(3, 3).copy()
 
-    def twist_to(
-        self, target_pos: np.ndarray, target_rot: np.ndarray, max_lin_step: float | None = None
-    ) -> np.ndarray:
+    def twist_to(self, target_pos: np.ndarray, target_rot: np.ndarray, max_lin_step: float | None = None) -> np.ndarray:
         """The Cartesian step (dx, dw) toward a pose, scaled by the gains and capped."""
         g = self.gains
         cap = g.max_lin_step if max_lin_step is None else max_lin_step
@@ -172,7 +170,9 @@ class ArmController:
         action[ARM_DOF:] = grip
         return np.clip(action, -1.0, 1.0)
 
-    def action(self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, max_lin_step: float | None = None) -> np.ndarray:
+    def action(
+        self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, max_lin_step: float | None = None
+    ) -> np.ndarray:
         """The 9-dim action that moves the end effector toward a pose with a finger command.
 
         :param target_pos: world position of the ``end_effector`` site

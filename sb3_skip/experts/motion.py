@@ -7,8 +7,8 @@ always reads the current simulator state. :class:`MotionContext` supplies the pr
 
 from __future__ import annotations
 
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
-from typing import Callable, Generator, Union
 
 import mujoco
 import numpy as np
@@ -16,7 +16,7 @@ import numpy as np
 from sb3_skip.envs.kitchen import SUBTASK_QPOS_INDICES, is_subtask_done
 from sb3_skip.experts.ik import CLOSE, OPEN, ArmController, rotation_error
 
-Target = Union[np.ndarray, Callable[[], np.ndarray]]
+Target = np.ndarray | Callable[[], np.ndarray]
 Actions = Generator[np.ndarray, None, bool]
 
 
@@ -40,7 +40,7 @@ class ExpertStyle:
     via_prob: float = 0.0
 
     @classmethod
-    def sample(cls, rng: np.random.Generator) -> "ExpertStyle":
+    def sample(cls, rng: np.random.Generator) -> ExpertStyle:
         """A random style (the ranges keep every recipe within its tolerances)."""
         return cls(
             speed_scale=float(rng.uniform(0.75, 1.2)),

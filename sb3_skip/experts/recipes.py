@@ -8,7 +8,7 @@ directions, gains and grasp strategies are those of ``docs/design.md`` section 2
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -185,7 +185,9 @@ def kettle(ctx: MotionContext) -> Actions:
     yield from retreat(ctx)
     handle = ctx.site("kettle_site")
     # Stage only above the handle: a staging point beside the kettle knocks it over.
-    yield from ctx.approach(handle - 0.12 * approach, grasp_rot, OPEN, tol=0.008, stage_low=(-0.06, -0.1, 0.03), stage_high=(0.06, 0.0, 0.1))
+    yield from ctx.approach(
+        handle - 0.12 * approach, grasp_rot, OPEN, tol=0.008, stage_low=(-0.06, -0.1, 0.03), stage_high=(0.06, 0.0, 0.1)
+    )
     for _ in range(3):
         # The handle leaves about 7 mm per finger: descend slowly, and if the fingers close on
         # nothing (or the descent stalled on the handle), go back up and try again.

@@ -15,9 +15,10 @@ import io
 import json
 import sqlite3
 import time
+from collections.abc import Iterable
 from contextlib import closing
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -103,8 +104,9 @@ class TrajectoryLabelStore(SQLiteStore):
     def get(self, episode_id: str) -> tuple[str, str, float] | None:
         """``(label, annotator, created_at)`` of one episode, or None when it has no label."""
         with closing(self._connect()) as db:
-            row = db.execute("SELECT label, annotator, created_at FROM trajectory_labels WHERE episode_id = ?",
-                             (str(episode_id),)).fetchone()
+            row = db.execute(
+                "SELECT label, annotator, created_at FROM trajectory_labels WHERE episode_id = ?", (str(episode_id),)
+            ).fetchone()
         return None if row is None else (row[0], row[1], float(row[2]))
 
     def rows(self) -> list[dict[str, Any]]:
@@ -114,13 +116,27 @@ class TrajectoryLabelStore(SQLiteStore):
                 "SELECT l.episode_id, l.label, l.annotator, l.created_at, r.id, r.dataset FROM trajectory_labels l "
                 "LEFT JOIN trajectory_requests r ON r.episode_id = l.episode_id ORDER BY l.created_at, l.episode_id"
             ).fetchall()
-        return [{"episode_id": e, "label": label, "annotator": a, "labelled_at": float(t),
-                 "request_id": None if r is None else int(r), "dataset": d or ""} for e, label, a, t, r, d in rows]
+        return [
+            {
+                "episode_id": e,
+                "label": label,
+                "annotator": a,
+                "labelled_at": float(t),
+                "request_id": None if r is None else int(r),
+                "dataset": d or "",
+            }
+            for e, label, a, t, r, d in rows
+        ]
 
     # ------------------------------------------------------------------ requests (a person labels them)
 
-    def request_many(self, requests: Iterable[tuple[str, np.ndarray, np.ndarray]], dataset: str = "",
-                     priority: float = 0.0, meta: dict[str, Any] | None = None) -> list[int]:
+    def request_many(
+        self,
+        requests: Iterable[tuple[str, np.ndarray, np.ndarray]],
+        dataset: str = "",
+        priority: float = 0.0,
+        meta: dict[str, Any] | None = None,
+    ) -> list[int]:
         """Ask for labels of trajectories, in one transaction; an episode requested before keeps its request.
 
         :param requests: ``(episode_id, qpos (T + 1, nq), qvel (T + 1, nv))`` per trajectory
@@ -134,8 +150,10 @@ class TrajectoryLabelStore(SQLiteStore):
             for episode_id, qpos, qvel in requests:
                 qpos, qvel = np.asarray(qpos), np.asarray(qvel)
                 if qpos.ndim != 2 or qvel.ndim != 2 or len(qpos) != len(qvel) or len(qpos) < 1:
-                    raise ValueError(f"A trajectory request needs qpos (T + 1, nq) and qvel (T + 1, nv), got "
-                                     f"{qpos.shape} and {qvel.shape} for {episode_id}.")
+                    raise ValueError(
+                        f"A trajectory request needs qpos (T + 1, nq) and qvel (T + 1, nv), got "
+                        f"{qpos.shape} and {qvel.shape} for {episode_id}."
+                    )
                 row = db.execute("SELECT id FROM trajectory_requests WHERE episode_id = ?", (str(episode_id),)).fetchone()
                 if row is not None:
                     ids.append(int(row[0]))
@@ -199,7 +217,9 @@ class TrajectoryLabelStore(SQLiteStore):
             try:
                 db.execute("INSERT INTO trajectory_labels VALUES (?, ?, ?, ?)", (row[0], label, annotator, time.time()))
             except sqlite3.IntegrityError:
-                raise AlreadyLabelled(f"Trajectory {row[0]} (request {request_id}) is labelled already; it is not asked again.") from None
+                raise AlreadyLabelled(
+                    f"Trajectory {row[0]} (request {request_id}) is labelled already; it is not asked again."
+                ) from None
             return str(row[0])
 
     def request_counts(self) -> dict[str, int]:

@@ -28,7 +28,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from fastapi import Depends, FastAPI, HTTPException, Path as PathParam, Query, Request
+from fastapi import Depends, FastAPI, HTTPException, Query, Request
+from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -107,7 +108,7 @@ def _validation_message(error: RequestValidationError) -> str:
         where = ".".join(str(p) for p in item.get("loc", ()) if p != "body") or "body"
         message = str(item.get("msg", "invalid"))
         if message.startswith("Value error, "):
-            message = message[len("Value error, "):]
+            message = message[len("Value error, ") :]
         parts.append(f"{where}: {message}")
     return "; ".join(parts)
 
@@ -145,8 +146,9 @@ def create_app(
     @app.middleware("http")
     async def guard(request: Request, call_next):
         if loopback and host_name(request.headers.get("host", "")) not in LOOPBACK_NAMES:
-            return JSONResponse({"detail": "This app listens on loopback: address it as 127.0.0.1, localhost or [::1]."},
-                                status_code=421)
+            return JSONResponse(
+                {"detail": "This app listens on loopback: address it as 127.0.0.1, localhost or [::1]."}, status_code=421
+            )
         if request.method == "POST":
             length = request.headers.get("content-length")
             if length is not None and (not length.isdigit() or int(length) > MAX_BODY_BYTES):
@@ -167,8 +169,11 @@ def create_app(
             return
         given = request.headers.get(TOKEN_HEADER) or request.cookies.get(TOKEN_COOKIE)
         if given is None:
-            raise HTTPException(401, f"This app needs its access token: send it in the {TOKEN_HEADER} header "
-                                     "(sb3-skip label prints the link that carries it).")
+            raise HTTPException(
+                401,
+                f"This app needs its access token: send it in the {TOKEN_HEADER} header "
+                "(sb3-skip label prints the link that carries it).",
+            )
         if not token_matches(given, token):
             raise HTTPException(403, "Wrong access token.")
 
@@ -188,8 +193,11 @@ def create_app(
         clips = {}
         for clip in preference_clip_ids(query_id):
             identity = preference_identity(run, key, clip.side)
-            clips[clip.side] = {"ready": cache.ready(clip, identity), "error": cache.failed(clip, identity),
-                                "url": clip_url(clip, identity)}
+            clips[clip.side] = {
+                "ready": cache.ready(clip, identity),
+                "error": cache.failed(clip, identity),
+                "url": clip_url(clip, identity),
+            }
         return clips
 
     def trajectory_clip(request_id: int, episode_id: str, dataset: str) -> dict[str, Any]:
@@ -199,8 +207,10 @@ def create_app(
     def task_progress() -> dict[str, dict[str, Any]]:
         tasks: dict[str, dict[str, Any]] = {}
         for run in preferences.progress():
-            entry = tasks.setdefault(run["task"], {"task": run["task"], "runs": 0, "open": 0, "answered": 0,
-                                                   "skipped": 0, "asked": 0, "label_budget": 0})
+            entry = tasks.setdefault(
+                run["task"],
+                {"task": run["task"], "runs": 0, "open": 0, "answered": 0, "skipped": 0, "asked": 0, "label_budget": 0},
+            )
             entry["runs"] += 1
             for name in ("open", "answered", "skipped", "asked"):
                 entry[name] += run[name]
@@ -252,10 +262,19 @@ def create_app(
         return {
             "version": __version__,
             "token_required_for_reads": not loopback,
-            "preferences": {"tasks": list(task_progress().values()), "ready": ready, "rendering": waiting,
-                            "unrenderable": failed},
-            "trajectories": {**trajectories.request_counts(), "ready": traj_ready, "rendering": traj_waiting,
-                             "unrenderable": traj_failed, "instructions": instructions.trajectories()},
+            "preferences": {
+                "tasks": list(task_progress().values()),
+                "ready": ready,
+                "rendering": waiting,
+                "unrenderable": failed,
+            },
+            "trajectories": {
+                **trajectories.request_counts(),
+                "ready": traj_ready,
+                "rendering": traj_waiting,
+                "unrenderable": traj_failed,
+                "instructions": instructions.trajectories(),
+            },
         }
 
     # ------------------------------------------------------------------ preference queries
@@ -270,9 +289,17 @@ def create_app(
                 rendering += not any(c["error"] for c in clips.values())
                 continue
             if len(items) < limit:
-                items.append({"id": query_id, "task": query_task, "run": run, "priority": priority,
-                              "clips": {side: c["url"] for side, c in clips.items()},
-                              "instructions": instructions.preferences(query_task), "progress": progress.get(query_task)})
+                items.append(
+                    {
+                        "id": query_id,
+                        "task": query_task,
+                        "run": run,
+                        "priority": priority,
+                        "clips": {side: c["url"] for side, c in clips.items()},
+                        "instructions": instructions.preferences(query_task),
+                        "progress": progress.get(query_task),
+                    }
+                )
         return {"items": items, "rendering": rendering}
 
     @app.get("/api/preferences/{query_id}", dependencies=[Depends(read_access)])
@@ -281,12 +308,21 @@ def create_app(
             _, run, task, priority, key, state = preferences.query_summary(query_id)
         except QueryNotFound as error:
             raise HTTPException(404, str(error)) from None
-        out = {"id": query_id, "task": task, "run": run, "priority": priority, "status": state,
-               "clips": preference_clips(query_id, run, key)}
+        out = {
+            "id": query_id,
+            "task": task,
+            "run": run,
+            "priority": priority,
+            "status": state,
+            "clips": preference_clips(query_id, run, key),
+        }
         answer = preferences.get_answer(query_id)
         if answer is not None:
-            out["answer"] = {"answer": next(k for k, v in ANSWERS.items() if v == answer.label),
-                             "annotator": answer.annotator, "answered_at": answer.created_at}
+            out["answer"] = {
+                "answer": next(k for k, v in ANSWERS.items() if v == answer.label),
+                "annotator": answer.annotator,
+                "answered_at": answer.created_at,
+            }
         return out
 
     @app.post("/api/preferences/{query_id}/answer", dependencies=[Depends(write_access)])
@@ -298,8 +334,14 @@ def create_app(
             raise HTTPException(404, str(error)) from None
         except QueryClosed as error:
             raise HTTPException(409, str(error)) from None
-        return {"id": query_id, "answer": body.answer, "label": ANSWERS[body.answer], "annotator": body.annotator,
-                "stored": True, "store_ms": round(1000 * (time.perf_counter() - start), 3)}
+        return {
+            "id": query_id,
+            "answer": body.answer,
+            "label": ANSWERS[body.answer],
+            "annotator": body.annotator,
+            "stored": True,
+            "store_ms": round(1000 * (time.perf_counter() - start), 3),
+        }
 
     # ------------------------------------------------------------------ trajectory labels
 
@@ -313,9 +355,18 @@ def create_app(
                 rendering += not clip["error"]
                 continue
             if len(items) < limit:
-                items.append({"id": request.id, "episode_id": request.episode_id, "dataset": request.dataset,
-                              "steps": request.meta.get("steps"), "priority": request.priority, "clip": clip["url"],
-                              "instructions": instructions.trajectories(), "progress": counts})
+                items.append(
+                    {
+                        "id": request.id,
+                        "episode_id": request.episode_id,
+                        "dataset": request.dataset,
+                        "steps": request.meta.get("steps"),
+                        "priority": request.priority,
+                        "clip": clip["url"],
+                        "instructions": instructions.trajectories(),
+                        "progress": counts,
+                    }
+                )
         return {"items": items, "rendering": rendering}
 
     @app.post("/api/trajectories/{request_id}/answer", dependencies=[Depends(write_access)])
@@ -327,8 +378,14 @@ def create_app(
             raise HTTPException(404, str(error)) from None
         except AlreadyLabelled as error:
             raise HTTPException(409, str(error)) from None
-        return {"id": request_id, "episode_id": episode_id, "label": body.label, "annotator": body.annotator,
-                "stored": True, "store_ms": round(1000 * (time.perf_counter() - start), 3)}
+        return {
+            "id": request_id,
+            "episode_id": episode_id,
+            "label": body.label,
+            "annotator": body.annotator,
+            "stored": True,
+            "store_ms": round(1000 * (time.perf_counter() - start), 3),
+        }
 
     # ------------------------------------------------------------------ clips and export
 
@@ -350,15 +407,20 @@ def create_app(
         path = cache.path(parsed, identity)
         if not path.is_file():
             reason = cache.failed(parsed, identity)
-            raise HTTPException(404, f"Clip {parsed} could not be rendered: {reason}" if reason
-                                else f"Clip {parsed} is not rendered yet.")
+            raise HTTPException(
+                404, f"Clip {parsed} could not be rendered: {reason}" if reason else f"Clip {parsed} is not rendered yet."
+            )
         return FileResponse(path, media_type="video/mp4", headers={"Cache-Control": "private, max-age=86400"})
 
     @app.get("/api/export", dependencies=[Depends(read_access)])
-    def export(kind: Literal["preferences", "trajectories"] = Query("preferences"),
-               format: Literal["csv", "json"] = Query("csv")) -> Response:
+    def export(
+        kind: Literal["preferences", "trajectories"] = Query("preferences"), format: Literal["csv", "json"] = Query("csv")
+    ) -> Response:
         media = "text/csv; charset=utf-8" if format == "csv" else "application/json"
-        return Response(render_export(store_path, kind, format), media_type=media,
-                        headers={"Content-Disposition": f'attachment; filename="sb3-skip-{kind}.{format}"'})
+        return Response(
+            render_export(store_path, kind, format),
+            media_type=media,
+            headers={"Content-Disposition": f'attachment; filename="sb3-skip-{kind}.{format}"'},
+        )
 
     return app

@@ -67,6 +67,8 @@ def check_annotator(name: str) -> str:
     """A valid annotator name (trimmed), else ValueError saying what is allowed."""
     name = name.strip()
     if not _ANNOTATOR.fullmatch(name):
-        raise ValueError("The annotator name must be 1-64 characters: letters, digits, spaces, '_', '.', '@' or '-', "
-                         "starting with a letter or digit.")
+        raise ValueError(
+            "The annotator name must be 1-64 characters: letters, digits, spaces, '_', '.', '@' or '-', "
+            "starting with a letter or digit."
+        )
     return name

@@ -92,8 +92,16 @@ def _segment(key: str, seed: int):
 
     rng = np.random.default_rng(seed)
     obs = 0.05 * rng.normal(size=(6, 59))
-    return Segment(key=key, episode=key.split("@")[0], start=0, obs=obs[:-1], skills=np.zeros((5, 10)),
-                   true_rewards=np.zeros(5), last_obs=obs[-1], stages=np.zeros(6, int))
+    return Segment(
+        key=key,
+        episode=key.split("@")[0],
+        start=0,
+        obs=obs[:-1],
+        skills=np.zeros((5, 10)),
+        true_rewards=np.zeros(5),
+        last_obs=obs[-1],
+        stages=np.zeros(6, int),
+    )
 
 
 def bench_answers(answers: int) -> dict[str, float]:
@@ -105,15 +113,29 @@ def bench_answers(answers: int) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "labels.db"
         store = PreferenceStore(path)
-        ids = [store.post("bench", "KitchenMicrowave-v0", _segment(f"a{i}@0", i), _segment(f"b{i}@0", i + 1))
-               for i in range(answers)]
+        ids = [
+            store.post("bench", "KitchenMicrowave-v0", _segment(f"a{i}@0", i), _segment(f"b{i}@0", i + 1)) for i in range(answers)
+        ]
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             port = s.getsockname()[1]
         server = subprocess.Popen(
-            [sys.executable, "-m", "sb3_skip.cli.main", "label", "--store", str(path), "--port", str(port),
-             "--token", token, "--no-render"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True,
+            [
+                sys.executable,
+                "-m",
+                "sb3_skip.cli.main",
+                "label",
+                "--store",
+                str(path),
+                "--port",
+                str(port),
+                "--token",
+                token,
+                "--no-render",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
         )
         try:
             url = f"http://127.0.0.1:{port}"
@@ -143,8 +165,13 @@ def bench_answers(answers: int) -> dict[str, float]:
             os.killpg(server.pid, signal.SIGTERM)
             server.wait(20)
     values = np.asarray(latencies)
-    return {"answers": answers, "latency_ms_median": float(np.median(values)), "latency_ms_p95": float(np.percentile(values, 95)),
-            "latency_ms_max": float(values.max()), "server_store_ms_median": float(np.median(server_ms))}
+    return {
+        "answers": answers,
+        "latency_ms_median": float(np.median(values)),
+        "latency_ms_p95": float(np.percentile(values, 95)),
+        "latency_ms_max": float(values.max()),
+        "server_store_ms_median": float(np.median(server_ms)),
+    }
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -155,8 +182,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--answers", type=int, default=200, help="answers posted")
     parser.add_argument("--out", default=None, help="also write the results here (JSON)")
     args = parser.parse_args(argv)
-    results: dict[str, float | str] = {"size": args.size, "frames": args.frames, "machine": platform.processor() or platform.machine(),
-                                       "cpus": os.cpu_count() or 0}
+    results: dict[str, float | str] = {
+        "size": args.size,
+        "frames": args.frames,
+        "machine": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count() or 0,
+    }
     results.update(bench_render(args.frames, args.size, min(args.default_frames, args.frames)))
     results.update(bench_answers(args.answers))
     for key, value in results.items():
@@ -169,6 +200,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
 if __name__ == "__main__":
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         # importing sb3_skip already chose MuJoCo's OpenGL backend: start again headless
-        os.execve(sys.executable, [sys.executable, "-m", "sb3_skip.labelling.benchmark", *sys.argv[1:]],
-                  {**os.environ, "MUJOCO_GL": "egl"})
+        os.execve(
+            sys.executable,
+            [sys.executable, "-m", "sb3_skip.labelling.benchmark", *sys.argv[1:]],
+            {**os.environ, "MUJOCO_GL": "egl"},
+        )
     main()

@@ -167,9 +167,17 @@ def write_mp4(frames: list[np.ndarray], path: str | os.PathLike, fps: int) -> Pa
     if not frames:
         raise ValueError("A clip needs at least one frame.")
     path = Path(path)
-    imageio.mimwrite(path, frames, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p",
-                     macro_block_size=2, ffmpeg_log_level="error",
-                     output_params=["-movflags", "+faststart", "-preset", "veryfast"])
+    imageio.mimwrite(
+        path,
+        frames,
+        format="FFMPEG",
+        fps=fps,
+        codec="libx264",
+        pixelformat="yuv420p",
+        macro_block_size=2,
+        ffmpeg_log_level="error",
+        output_params=["-movflags", "+faststart", "-preset", "veryfast"],
+    )
     return path
 
 

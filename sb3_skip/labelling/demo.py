@@ -28,17 +28,25 @@ DEMO_TASK = "KitchenMicrowaveKettle-v0"
 def _segment(name: str, observations: np.ndarray, start: int):
     from sb3_skip.preferences.segments import Segment
 
-    states = observations[start:start + SEGMENT_STEPS + 1]
+    states = observations[start : start + SEGMENT_STEPS + 1]
     boundary = states[::10]
-    return Segment(key=f"{name}@{start}", episode=name, start=start, obs=boundary[:-1], skills=np.zeros((len(boundary) - 1, 10)),
-                   true_rewards=np.zeros(len(boundary) - 1), last_obs=boundary[-1], stages=np.zeros(len(boundary), int),
-                   states=states)
+    return Segment(
+        key=f"{name}@{start}",
+        episode=name,
+        start=start,
+        obs=boundary[:-1],
+        skills=np.zeros((len(boundary) - 1, 10)),
+        true_rewards=np.zeros(len(boundary) - 1),
+        last_obs=boundary[-1],
+        stages=np.zeros(len(boundary), int),
+        states=states,
+    )
 
 
 def demo_episodes(seed: int = 0):
     """A scripted demonstration (microwave, kettle) and a random-action episode, as EpisodeRecords."""
-    from sb3_skip.envs.recording import EpisodeRecorder
     from sb3_skip.envs.kitchen import KitchenTaskEnv
+    from sb3_skip.envs.recording import EpisodeRecorder
     from sb3_skip.experts import rollout_expert
 
     env = KitchenTaskEnv(("microwave", "kettle"))
@@ -67,11 +75,14 @@ def post_demo(store_path: str | os.PathLike, seed: int = 0) -> tuple[list[int], 
     ids = [store.post("demo", DEMO_TASK, a, b, priority=len(pairs) - i) for i, (a, b) in enumerate(pairs)]
     store.set_run("demo", DEMO_TASK, label_budget=len(pairs))
     requests = TrajectoryLabelStore(store_path).request_many(
-        [("demo:expert", expert.qpos, expert.qvel), ("demo:random", random.qpos, random.qvel)], dataset="demo")
+        [("demo:expert", expert.qpos, expert.qvel), ("demo:random", random.qpos, random.qvel)], dataset="demo"
+    )
     return ids, requests
 
 
-def screenshot(store_path: str | os.PathLike, out: str | os.PathLike, port: int = 8765, chromium: str = "/usr/bin/chromium") -> Path:
+def screenshot(
+    store_path: str | os.PathLike, out: str | os.PathLike, port: int = 8765, chromium: str = "/usr/bin/chromium"
+) -> Path:
     """Serve the store with ``sb3-skip label``, wait until every clip is rendered, screenshot the first query."""
     import signal
     import subprocess
@@ -80,8 +91,10 @@ def screenshot(store_path: str | os.PathLike, out: str | os.PathLike, port: int 
     import httpx
     from playwright.sync_api import sync_playwright
 
-    server = subprocess.Popen([sys.executable, "-m", "sb3_skip.cli.main", "label", "--store", str(store_path),
-                               "--port", str(port)], start_new_session=True)
+    server = subprocess.Popen(
+        [sys.executable, "-m", "sb3_skip.cli.main", "label", "--store", str(store_path), "--port", str(port)],
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 600
         while True:
@@ -119,8 +132,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--port", type=int, default=8765, help="the port --screenshot serves on")
     args = parser.parse_args(argv)
     ids, requests = post_demo(Path(args.store), args.seed)
-    print(f"posted {len(ids)} preference queries and {len(requests)} trajectory requests to {args.store}; "
-          f"now run: sb3-skip label --store {args.store}")
+    print(
+        f"posted {len(ids)} preference queries and {len(requests)} trajectory requests to {args.store}; "
+        f"now run: sb3-skip label --store {args.store}"
+    )
     if args.screenshot:
         print(f"wrote {screenshot(args.store, args.screenshot, args.port)}")
     return 0
@@ -128,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.execve(sys.executable, [sys.executable, "-m", "sb3_skip.labelling.demo", *sys.argv[1:]],
-                  {**os.environ, "MUJOCO_GL": "egl"})
+        os.execve(
+            sys.executable, [sys.executable, "-m", "sb3_skip.labelling.demo", *sys.argv[1:]], {**os.environ, "MUJOCO_GL": "egl"}
+        )
     sys.exit(main())

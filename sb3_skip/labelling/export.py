@@ -23,8 +23,19 @@ KINDS = ("preferences", "trajectories")
 FORMATS = ("csv", "json")
 #: Column order of each kind.
 COLUMNS = {
-    "preferences": ["query_id", "run", "task", "segment0", "segment1", "answer", "label", "annotator", "asked_at",
-                    "answered_at", "priority"],
+    "preferences": [
+        "query_id",
+        "run",
+        "task",
+        "segment0",
+        "segment1",
+        "answer",
+        "label",
+        "annotator",
+        "asked_at",
+        "answered_at",
+        "priority",
+    ],
     "trajectories": ["episode_id", "label", "annotator", "labelled_at", "request_id", "dataset"],
 }
 #: Answer names of the stored labels (None: skipped).

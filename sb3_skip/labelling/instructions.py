@@ -47,7 +47,7 @@ def preference_instructions(task: str) -> str:
     """What "better" means for a task's preference queries."""
     subtasks = task_subtasks(task)
     if subtasks is None:
-        return (f"Task: {task}. Choose the clip that makes more progress on the task. " + _KEYS)
+        return f"Task: {task}. Choose the clip that makes more progress on the task. " + _KEYS
     steps = "; then ".join(SUBTASK_DESCRIPTIONS[s] for s in subtasks)
     order = " in this order" if len(subtasks) > 1 else ""
     return (

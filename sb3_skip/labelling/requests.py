@@ -31,8 +31,9 @@ def choose_trajectories(dataset: OfflineDataset, store: TrajectoryLabelStore, fr
     return [candidates[k] for k in np.random.default_rng(seed).permutation(len(candidates))[:missing]]
 
 
-def request_trajectories(dataset: OfflineDataset, store: TrajectoryLabelStore, fraction: float, seed: int = 0,
-                         dataset_name: str = "") -> list[int]:
+def request_trajectories(
+    dataset: OfflineDataset, store: TrajectoryLabelStore, fraction: float, seed: int = 0, dataset_name: str = ""
+) -> list[int]:
     """Request labels for a random share of a dataset's trajectories (see :func:`choose_trajectories`).
 
     :param dataset: the offline dataset (episodes with per-step ``qpos`` / ``qvel``)

@@ -70,8 +70,11 @@ def serve(
     clip_dir = Path(clip_dir) if clip_dir is not None else Path(f"{store}.clips")
     app = create_app(store, clip_dir, settings, token=token, loopback=loopback, instructions=Instructions(instructions))
     worker = start_worker_process(store, clip_dir, settings) if render else None
-    print(f"sb3-skip label: {store} on {app_url(host, port, token, loopback)}"
-          + ("" if loopback else "  (not loopback: the link carries the access token; keep it private)"), flush=True)
+    print(
+        f"sb3-skip label: {store} on {app_url(host, port, token, loopback)}"
+        + ("" if loopback else "  (not loopback: the link carries the access token; keep it private)"),
+        flush=True,
+    )
     if loopback:
         print(f"  token for API clients (X-Label-Token header): {token}", flush=True)
     if threading.current_thread() is threading.main_thread():

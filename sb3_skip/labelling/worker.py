@@ -19,9 +19,10 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -114,14 +115,20 @@ class ClipWorker:
         query = self.preferences.get(query_id)
         for side, segment in zip(SIDES, (query.seg0, query.seg1)):
             identity = preference_identity(query.run, pair_key(query.seg0, query.seg1), side)
-            self._render(ClipId("pref", query_id, side), identity,
-                         lambda segment=segment: subsample(segment_qpos(segment), 1, self.settings.max_frames))
+            self._render(
+                ClipId("pref", query_id, side),
+                identity,
+                lambda segment=segment: subsample(segment_qpos(segment), 1, self.settings.max_frames),
+            )
 
     def render_trajectory(self, request_id: int) -> None:
         """Render the clip of a trajectory request."""
         request = self.trajectories.get_request(request_id)
-        self._render(ClipId("traj", request_id), trajectory_identity(request.episode_id, request.dataset),
-                     lambda: subsample(request.qpos, self.settings.trajectory_stride, self.settings.max_frames))
+        self._render(
+            ClipId("traj", request_id),
+            trajectory_identity(request.episode_id, request.dataset),
+            lambda: subsample(request.qpos, self.settings.trajectory_stride, self.settings.max_frames),
+        )
 
     def render_next(self) -> bool:
         """Render the most urgent missing item; False when nothing is missing."""
@@ -186,15 +193,18 @@ class WorkerHandle:
             self.runner.join(timeout)
 
 
-def start_worker_process(store_path: str | os.PathLike, clip_dir: str | os.PathLike, settings: ClipSettings,
-                         poll_s: float = 0.5) -> WorkerHandle:
+def start_worker_process(
+    store_path: str | os.PathLike, clip_dir: str | os.PathLike, settings: ClipSettings, poll_s: float = 0.5
+) -> WorkerHandle:
     """Start the worker in a fresh process (spawned: its own OpenGL context, no inherited state)."""
     # The child imports mujoco before any of this module's code runs: choose headless EGL for it now.
     os.environ.setdefault("MUJOCO_GL", "egl")
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
     process = context.Process(
-        target=_worker_main, name="sb3-skip-clip-worker", daemon=True,
+        target=_worker_main,
+        name="sb3-skip-clip-worker",
+        daemon=True,
         args=(str(Path(store_path)), str(Path(clip_dir)), asdict(settings), stop, os.getpid(), poll_s),
     )
     process.start()

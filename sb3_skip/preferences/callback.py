@@ -34,20 +34,21 @@ from __future__ import annotations
 import os
 import secrets
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_skip.envs.kitchen import TASKS
 from sb3_skip.preferences._io import atomic_torch_save, torch_load
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import Episode, EpisodeCollector, SegmentBuffer
 from sb3_skip.preferences.store import PreferenceStore
-from sb3_skip.envs.kitchen import TASKS
 from sb3_skip.preferences.teachers import TEACHER_NAMES, PreferenceTeacher, make_teacher
 
 #: Version of the state file layout.
@@ -84,9 +85,7 @@ def relabel_replay_buffer(
     :return: number of transitions relabelled (rows x n_envs)
     """
     if not isinstance(replay_buffer, ReplayBuffer) or isinstance(replay_buffer.observations, dict):
-        raise ValueError(
-            f"Relabelling needs an SB3 ReplayBuffer with flat observations, got {type(replay_buffer).__name__}."
-        )
+        raise ValueError(f"Relabelling needs an SB3 ReplayBuffer with flat observations, got {type(replay_buffer).__name__}.")
     rows = replay_buffer.buffer_size if replay_buffer.full else replay_buffer.pos
     n_envs = replay_buffer.n_envs
     chunk_rows = chunk_rows or max(1, PREDICT_CHUNK // n_envs)
@@ -98,8 +97,9 @@ def relabel_replay_buffer(
             actions = policy.unscale_action(actions)
         actions = np.clip(actions, action_space.low, action_space.high)
         next_obs = _next_observations(replay_buffer, start, stop).reshape(stop - start, n_envs, -1)
-        replay_buffer.rewards[start:stop] = reward_model.transition_rewards(obs.reshape(stop - start, n_envs, -1),
-                                                                            actions, next_obs)
+        replay_buffer.rewards[start:stop] = reward_model.transition_rewards(
+            obs.reshape(stop - start, n_envs, -1), actions, next_obs
+        )
     return rows * n_envs
 
 
@@ -200,9 +200,17 @@ class PreferenceCallback(BaseCallback):
         if teacher not in TEACHER_NAMES:
             raise ValueError(f"Unknown teacher {teacher!r}; valid teachers are {list(TEACHER_NAMES)}.")
         check_scheme(sampling)
-        for name, value in (("label_budget", label_budget), ("query_batch", query_batch), ("session_every", session_every),
-                            ("segment_length", segment_length), ("max_episodes", max_episodes), ("pool_factor", pool_factor),
-                            ("max_epochs", max_epochs), ("train_batch_size", train_batch_size), ("min_episodes", min_episodes)):
+        for name, value in (
+            ("label_budget", label_budget),
+            ("query_batch", query_batch),
+            ("session_every", session_every),
+            ("segment_length", segment_length),
+            ("max_episodes", max_episodes),
+            ("pool_factor", pool_factor),
+            ("max_epochs", max_epochs),
+            ("train_batch_size", train_batch_size),
+            ("min_episodes", min_episodes),
+        ):
             if int(value) < 1:
                 raise ValueError(f"{type(self).__name__} needs {name} >= 1, got {value}.")
         if first_session is not None and first_session < 0:
@@ -229,13 +237,22 @@ class PreferenceCallback(BaseCallback):
         self.first_session = first_session
         self.sampling = sampling
         self.segment_length, self.max_episodes, self.pool_factor = int(segment_length), int(max_episodes), int(pool_factor)
-        self.max_epochs, self.train_batch_size, self.target_accuracy = int(max_epochs), int(train_batch_size), float(target_accuracy)
+        self.max_epochs, self.train_batch_size, self.target_accuracy = (
+            int(max_epochs),
+            int(train_batch_size),
+            float(target_accuracy),
+        )
         self.state_dir = Path(state_dir)
         self.reward_model_path = Path(reward_model_path) if reward_model_path else self.state_dir / "reward_model.pt"
         self.store_path = Path(store_path) if store_path else self.state_dir / "preferences.db"
         self.subtasks_arg, self.task, self.run_name = subtasks, task, run_name
-        self.model_kwargs = {"n_members": int(n_members), "hidden": int(hidden), "n_layers": int(n_layers),
-                             "learning_rate": float(learning_rate), "seed": int(reward_seed)}
+        self.model_kwargs = {
+            "n_members": int(n_members),
+            "hidden": int(hidden),
+            "n_layers": int(n_layers),
+            "learning_rate": float(learning_rate),
+            "seed": int(reward_seed),
+        }
         self.seed, self.min_episodes = int(seed), int(min_episodes)
         self.teacher_kwargs = dict(teacher_kwargs or {})
         # Counters (saved in the state file).
@@ -308,8 +325,15 @@ class PreferenceCallback(BaseCallback):
         self.labels = PreferenceLabels(self.obs_dim, self.skill_dim, self.segment_length)
 
     def _build_teacher(self) -> PreferenceTeacher:
-        return make_teacher(self.teacher_name, self.subtasks, seed=self.seed + 1, store=self.store, run=self.run_name,
-                            task=self.task, **self.teacher_kwargs)
+        return make_teacher(
+            self.teacher_name,
+            self.subtasks,
+            seed=self.seed + 1,
+            store=self.store,
+            run=self.run_name,
+            task=self.task,
+            **self.teacher_kwargs,
+        )
 
     def _record(self, key: str, value: Any) -> None:
         self.logger.record(f"{self.log_prefix}/{key}", value)
@@ -376,8 +400,12 @@ class PreferenceCallback(BaseCallback):
         return new_labels
 
     def _first_update_blocked(self) -> bool:
-        return (self.teacher.asynchronous and not self._wait_done and self.reward_model.version == 0
-                and self.labels_used < self.min_answers)
+        return (
+            self.teacher.asynchronous
+            and not self._wait_done
+            and self.reward_model.version == 0
+            and self.labels_used < self.min_answers
+        )
 
     def poll_answers(self) -> int:
         """Collect answers that arrived since the last look; train, push and relabel if there are any.
@@ -390,8 +418,10 @@ class PreferenceCallback(BaseCallback):
             self._update_reward_model()
             self._record("labels", self.labels_used)
             if self.verbose:
-                print(f"{type(self).__name__}: {new_labels} new answers at {self.agent_steps} steps, {self.labels_used} "
-                      f"labels in all, accuracy {self.last_train.accuracy:.3f}")
+                print(
+                    f"{type(self).__name__}: {new_labels} new answers at {self.agent_steps} steps, {self.labels_used} "
+                    f"labels in all, accuracy {self.last_train.accuracy:.3f}"
+                )
         if new_labels:
             self.save_state()
         return new_labels
@@ -403,13 +433,17 @@ class PreferenceCallback(BaseCallback):
         """
         start, new_labels = time.monotonic(), 0
         if self.verbose and self._first_update_blocked():
-            print(f"{type(self).__name__}: waiting for {self.min_answers} answers before the first reward update "
-                  f"({self.labels_used} so far)")
+            print(
+                f"{type(self).__name__}: waiting for {self.min_answers} answers before the first reward update "
+                f"({self.labels_used} so far)"
+            )
         while self._first_update_blocked():
             if self.answer_wait_timeout is not None and time.monotonic() - start >= self.answer_wait_timeout:
                 if self.verbose:
-                    print(f"{type(self).__name__}: stopped waiting after {self.answer_wait_timeout:.0f} s with "
-                          f"{self.labels_used} of {self.min_answers} answers")
+                    print(
+                        f"{type(self).__name__}: stopped waiting after {self.answer_wait_timeout:.0f} s with "
+                        f"{self.labels_used} of {self.min_answers} answers"
+                    )
                 break
             time.sleep(self.answer_wait_poll)
             new_labels += self._collect_late()
@@ -417,8 +451,9 @@ class PreferenceCallback(BaseCallback):
         return new_labels
 
     def _update_reward_model(self) -> None:
-        self.last_train = self.reward_model.train(self.labels, self.max_epochs, self.train_batch_size,
-                                                  self.target_accuracy, rng=self.rng)
+        self.last_train = self.reward_model.train(
+            self.labels, self.max_epochs, self.train_batch_size, self.target_accuracy, rng=self.rng
+        )
         self.reward_model.version += 1
         self.publish_reward_model()
         relabelled = self.relabel()
@@ -455,21 +490,30 @@ class PreferenceCallback(BaseCallback):
         self.save_state()
         if self.verbose:
             accuracy = f", accuracy {self.last_train.accuracy:.3f}" if new_labels and self.last_train else ""
-            print(f"{type(self).__name__}: session {self.sessions} at {self.agent_steps} steps: {new_labels} new labels, "
-                  f"{self.labels_used} in all, {self.queries_asked}/{self.label_budget} queries{accuracy}")
+            print(
+                f"{type(self).__name__}: session {self.sessions} at {self.agent_steps} steps: {new_labels} new labels, "
+                f"{self.labels_used} in all, {self.queries_asked}/{self.label_budget} queries{accuracy}"
+            )
         return True
 
     def _ask(self, n: int) -> tuple[int, int]:
         """Select up to ``n`` queries, ask the teacher, keep the answers; returns (queries asked, new labels)."""
-        queries = select_queries(self.buffer, self.reward_model, n, self.sampling, self.rng, self.pool_factor,
-                                 exclude=self.asked)
+        queries = select_queries(self.buffer, self.reward_model, n, self.sampling, self.rng, self.pool_factor, exclude=self.asked)
         new_labels = 0
         for query in queries:
             self.asked.add(pair_identity(query.seg0, query.seg1))
             label = self.teacher.answer(query.seg0, query.seg1, priority=query.score)
             if not self.teacher.asynchronous:
-                self.store.record(self.run_name, self.task, query.seg0, query.seg1, label, self.teacher.name,
-                                  priority=query.score, meta={"session": self.sessions})
+                self.store.record(
+                    self.run_name,
+                    self.task,
+                    query.seg0,
+                    query.seg1,
+                    label,
+                    self.teacher.name,
+                    priority=query.score,
+                    meta={"session": self.sessions},
+                )
             if label is not None:
                 self._add_label(query.seg0, query.seg1, label)
                 new_labels += 1

@@ -10,8 +10,9 @@ entropy.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
-from typing import Collection, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -99,8 +100,9 @@ def top_pairs(pairs: list[tuple[Segment, Segment]], scores: np.ndarray, batch_si
     return chosen
 
 
-def _fresh_pairs(buffer: SegmentBuffer, n: int, rng: np.random.Generator, exclude: Collection[str],
-                 tries: int = 10) -> list[tuple[Segment, Segment]]:
+def _fresh_pairs(
+    buffer: SegmentBuffer, n: int, rng: np.random.Generator, exclude: Collection[str], tries: int = 10
+) -> list[tuple[Segment, Segment]]:
     """Up to ``n`` distinct pairs never asked before (a few redraws per pair, then it gives up)."""
     pairs, seen = [], set(exclude)
     for _ in range(n):

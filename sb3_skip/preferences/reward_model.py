@@ -43,22 +43,6 @@ def reward_mlp(in_dim: int, hidden: int = 256, n_layers: int = 3) -> nn.Sequenti
     return nn.Sequential(*hidden_layers(in_dim, hidden, n_layers), nn.Linear(hidden, 1), nn.Tanh())
 
 
-def reward_mlp(in_dim: int, hidden: int = 256, n_layers: int = 3) -> nn.Sequential:
-    """One member: ``n_layers`` hidden layers of ``hidden`` units with LeakyReLU, tanh output."""
-    return nn.Sequential(*hidden_layers(in_dim, hidden, n_layers), nn.Linear(hidden, 1), nn.Tanh())
-
-
-def check_label(label: float) -> float:
-    """A preference label as a float in :data:`LABEL_VALUES`, or a ``ValueError``."""
-    try:
-        value = float(label)
-    except (TypeError, ValueError):
-        raise ValueError(f"A preference label must be one of {LABEL_VALUES}, got {label!r}.") from None
-    if value not in LABEL_VALUES:
-        raise ValueError(f"A preference label must be one of {LABEL_VALUES}, got {label!r}.")
-    return value
-
-
 class PreferenceLabels:
     """The reward model's training set: labelled pairs of segments of equal length.
 
@@ -120,7 +104,7 @@ class PreferenceLabels:
         return {"obs_dim": self.obs_dim, "skill_dim": self.skill_dim, "segment_length": self.segment_length, **self.arrays()}
 
     @classmethod
-    def from_state_dict(cls, state: dict[str, Any]) -> "PreferenceLabels":
+    def from_state_dict(cls, state: dict[str, Any]) -> PreferenceLabels:
         labels = cls(state["obs_dim"], state["skill_dim"], state["segment_length"])
         for entry in zip(state["obs0"], state["skills0"], state["obs1"], state["skills1"], state["labels"]):
             labels.add(*entry)
@@ -162,8 +146,15 @@ class LearnedReward:
     #: Constructor arguments a saved file must match to be loaded.
     shape_keys: tuple[str, ...] = ("n_members", "hidden", "n_layers")
 
-    def __init__(self, n_members: int = 3, hidden: int = 256, n_layers: int = 3, learning_rate: float = 3e-4,
-                 seed: int = 0, device: str | th.device = "cpu"):
+    def __init__(
+        self,
+        n_members: int = 3,
+        hidden: int = 256,
+        n_layers: int = 3,
+        learning_rate: float = 3e-4,
+        seed: int = 0,
+        device: str | th.device = "cpu",
+    ):
         self._check_positive(n_members=n_members, hidden=hidden, n_layers=n_layers)
         if not learning_rate > 0:
             raise ValueError(f"The learning rate must be > 0, got {learning_rate}.")
@@ -195,8 +186,13 @@ class LearnedReward:
     @property
     def config(self) -> dict[str, Any]:
         """Constructor arguments (without the device)."""
-        return {"n_members": self.n_members, "hidden": self.hidden, "n_layers": self.n_layers,
-                "learning_rate": self.learning_rate, "seed": self.seed}
+        return {
+            "n_members": self.n_members,
+            "hidden": self.hidden,
+            "n_layers": self.n_layers,
+            "learning_rate": self.learning_rate,
+            "seed": self.seed,
+        }
 
     def state_dict(self, include_optimizer: bool = True) -> dict[str, Any]:
         """Configuration, weights, version and (optionally) the optimiser state."""
@@ -221,7 +217,7 @@ class LearnedReward:
         atomic_torch_save(self.state_dict(include_optimizer), path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, device: str | th.device = "cpu") -> "LearnedReward":
+    def load(cls, path: str | os.PathLike, device: str | th.device = "cpu") -> LearnedReward:
         """A model from a file written by :meth:`save`."""
         state = torch_load(path)
         model = cls(**state["config"], device=device)
@@ -237,8 +233,16 @@ class LearnedReward:
             out = th.cat([fn(flat[start : start + PREDICT_CHUNK]) for start in range(0, max(1, flat.shape[0]), PREDICT_CHUNK)])
         return out.reshape((*x.shape[:-1], *out.shape[1:]))
 
-    def _fit(self, n: int, max_epochs: int, batch_size: int, target_accuracy: float, rng: np.random.Generator | None,
-             member_loss: Any, accuracy_total: float) -> "TrainResult":
+    def _fit(
+        self,
+        n: int,
+        max_epochs: int,
+        batch_size: int,
+        target_accuracy: float,
+        rng: np.random.Generator | None,
+        member_loss: Any,
+        accuracy_total: float,
+    ) -> TrainResult:
         """Epochs over ``n`` examples, each member on its own shuffle of them, early stopping on accuracy.
 
         ``member_loss(member, rows)`` gives one member's loss on the examples ``rows`` and its correct
@@ -253,7 +257,7 @@ class LearnedReward:
         self.members.train()
         accuracy = loss_value = float("nan")
         epoch = 0
-        for epoch in range(1, max_epochs + 1):
+        for epoch in range(1, max_epochs + 1):  # noqa: B007  (read after the loop: epochs run)
             orders = th.as_tensor(np.stack([rng.permutation(n) for _ in range(self.n_members)]), device=self.device)
             correct, total_loss = 0.0, 0.0
             for start in range(0, n, batch_size):
@@ -367,7 +371,9 @@ class RewardEnsemble(LearnedReward):
         self._check_segments(obs0, skills0, "Segment 0")
         self._check_segments(obs1, skills1, "Segment 1")
         if np.shape(obs0)[:2] != np.shape(obs1)[:2]:
-            raise ValueError(f"Both segments of a pair need the same batch and length, got {np.shape(obs0)} and {np.shape(obs1)}.")
+            raise ValueError(
+                f"Both segments of a pair need the same batch and length, got {np.shape(obs0)} and {np.shape(obs1)}."
+            )
         returns0 = self.member_rewards(obs0, skills0).sum(-1)
         returns1 = self.member_rewards(obs1, skills1).sum(-1)
         return returns1 - returns0
@@ -407,13 +413,20 @@ class RewardEnsemble(LearnedReward):
         self._check_labels(labels, PreferenceLabels, ("obs_dim", "skill_dim"))
         data = {k: th.as_tensor(v, device=self.device) for k, v in labels.arrays().items()}
         decisive = data["labels"] != 0.5
-        return self._fit(len(labels), max_epochs, batch_size, target_accuracy, rng,
-                         lambda member, rows: self._member_loss(data, decisive, member, rows),
-                         float(decisive.sum()) * self.n_members)
+        return self._fit(
+            len(labels),
+            max_epochs,
+            batch_size,
+            target_accuracy,
+            rng,
+            lambda member, rows: self._member_loss(data, decisive, member, rows),
+            float(decisive.sum()) * self.n_members,
+        )
 
     @staticmethod
-    def _member_loss(data: dict[str, th.Tensor], decisive: th.Tensor, member: nn.Module,
-                     rows: th.Tensor) -> tuple[th.Tensor, float]:
+    def _member_loss(
+        data: dict[str, th.Tensor], decisive: th.Tensor, member: nn.Module, rows: th.Tensor
+    ) -> tuple[th.Tensor, float]:
         """One member's Bradley-Terry loss on pairs ``rows`` and its correct count on the decisive ones."""
         x0 = th.cat([data["obs0"][rows], data["skills0"][rows]], dim=-1)
         x1 = th.cat([data["obs1"][rows], data["skills1"][rows]], dim=-1)

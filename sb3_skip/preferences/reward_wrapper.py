@@ -65,9 +65,12 @@ class PreferenceRewardWrapper(gym.Wrapper):
         if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
             raise ValueError(f"PreferenceRewardWrapper needs a flat Box observation space, got {obs_space}.")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
-            raise ValueError(f"PreferenceRewardWrapper needs a flat Box action space (skills or atomic actions), got {action_space}.")
-        self.reward_model = self._build_model(obs_space.shape[0], action_space.shape[0], n_members=n_members,
-                                              hidden=hidden, n_layers=n_layers, seed=seed)
+            raise ValueError(
+                f"PreferenceRewardWrapper needs a flat Box action space (skills or atomic actions), got {action_space}."
+            )
+        self.reward_model = self._build_model(
+            obs_space.shape[0], action_space.shape[0], n_members=n_members, hidden=hidden, n_layers=n_layers, seed=seed
+        )
         self.reward_model_path = None if reward_model_path is None else Path(reward_model_path)
         self.record_segments = record_segments
         self._file_id: tuple[int, int, int] | None = None

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import io
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -134,7 +135,7 @@ class Segment:
         return buffer.getvalue()
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "Segment":
+    def from_bytes(cls, data: bytes) -> Segment:
         """Inverse of :meth:`to_bytes`."""
         with np.load(io.BytesIO(data), allow_pickle=False) as f:
             return cls(
@@ -178,7 +179,7 @@ class Episode:
         return len(self.skills)
 
     @classmethod
-    def from_transitions(cls, episode_id: str, transitions: Sequence[dict[str, Any]]) -> "Episode":
+    def from_transitions(cls, episode_id: str, transitions: Sequence[dict[str, Any]]) -> Episode:
         """Build an episode from the per-step records of :class:`~sb3_skip.preferences.PreferenceRewardWrapper`."""
         if not transitions:
             raise ValueError("An episode needs at least one transition.")

@@ -28,9 +28,10 @@ import io
 import json
 import os
 import time
+from collections.abc import Collection
 from contextlib import closing
 from dataclasses import dataclass
-from typing import Any, Collection
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -84,12 +85,18 @@ class StateQuery:
     qvel: np.ndarray | None = None
 
     @classmethod
-    def from_episode(cls, episode: Episode, index: int) -> "StateQuery":
+    def from_episode(cls, episode: Episode, index: int) -> StateQuery:
         """The state at skill boundary ``index`` of ``episode``."""
-        pick = (lambda a: None if a is None else np.asarray(a[index]))
-        return cls(key=f"{episode.id}#{index}", episode=episode.id, index=int(index),
-                   obs=np.asarray(episode.boundary_obs[index], dtype=np.float32),
-                   true_stage=int(episode.stages[index]), qpos=pick(episode.qpos), qvel=pick(episode.qvel))
+        pick = lambda a: None if a is None else np.asarray(a[index])
+        return cls(
+            key=f"{episode.id}#{index}",
+            episode=episode.id,
+            index=int(index),
+            obs=np.asarray(episode.boundary_obs[index], dtype=np.float32),
+            true_stage=int(episode.stages[index]),
+            qpos=pick(episode.qpos),
+            qvel=pick(episode.qvel),
+        )
 
     def to_bytes(self) -> bytes:
         """A compressed ``.npz`` of the state (for the store)."""
@@ -99,8 +106,14 @@ class StateQuery:
         return buffer.getvalue()
 
 
-def sample_state_queries(buffer: SegmentBuffer, n: int, rng: np.random.Generator, end_share: float = 0.5,
-                         exclude: Collection[str] = (), tries: int = 10) -> list[StateQuery]:
+def sample_state_queries(
+    buffer: SegmentBuffer,
+    n: int,
+    rng: np.random.Generator,
+    end_share: float = 0.5,
+    exclude: Collection[str] = (),
+    tries: int = 10,
+) -> list[StateQuery]:
     """Up to ``n`` distinct states of the buffer's episodes never asked before (module docstring).
 
     :param buffer: the recent complete episodes
@@ -161,8 +174,9 @@ class StateQueryStore(PreferenceStore):
 
     SCHEMA = PreferenceStore.SCHEMA + _STATE_SCHEMA
 
-    def record_state(self, run: str, task: str, query: StateQuery, stage: int | None, annotator: str,
-                     meta: dict[str, Any] | None = None) -> int:
+    def record_state(
+        self, run: str, task: str, query: StateQuery, stage: int | None, annotator: str, meta: dict[str, Any] | None = None
+    ) -> int:
         """Keep a state query and its answer (one transaction); a state asked before keeps its first answer.
 
         :return: the query id
@@ -172,11 +186,19 @@ class StateQueryStore(PreferenceStore):
             db.execute(
                 "INSERT OR IGNORE INTO state_queries (created_at, run, task, state_key, state, stage, annotator, "
                 "answered_at, meta) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (time.time(), run, task, query.key, query.to_bytes(), None if stage is None else int(stage),
-                 annotator, None if stage is None else time.time(), json.dumps(info)),
+                (
+                    time.time(),
+                    run,
+                    task,
+                    query.key,
+                    query.to_bytes(),
+                    None if stage is None else int(stage),
+                    annotator,
+                    None if stage is None else time.time(),
+                    json.dumps(info),
+                ),
             )
-            return int(db.execute("SELECT id FROM state_queries WHERE run = ? AND state_key = ?",
-                                  (run, query.key)).fetchone()[0])
+            return int(db.execute("SELECT id FROM state_queries WHERE run = ? AND state_key = ?", (run, query.key)).fetchone()[0])
 
     def counts(self, run: str | None = None) -> dict[str, int]:
         """Number of queries by status: preference queries plus state queries (answered or skipped)."""
@@ -201,8 +223,18 @@ class StateQueryStore(PreferenceStore):
         for query_id, run_name, task, key, blob, stage, annotator, meta in rows:
             with np.load(io.BytesIO(blob), allow_pickle=False) as f:
                 obs = f["obs"]
-            out.append({"id": int(query_id), "run": run_name, "task": task, "key": key, "obs": obs,
-                        "stage": None if stage is None else int(stage), "annotator": annotator, "meta": json.loads(meta)})
+            out.append(
+                {
+                    "id": int(query_id),
+                    "run": run_name,
+                    "task": task,
+                    "key": key,
+                    "obs": obs,
+                    "stage": None if stage is None else int(stage),
+                    "annotator": annotator,
+                    "meta": json.loads(meta),
+                }
+            )
         return out
 
 
@@ -244,11 +276,20 @@ class SparseRewardCallback(PreferenceCallback):
     wrapper_name = "sb3_skip.preferences.sparse_reward.SparseRewardWrapper"
     store_class = StateQueryStore
     #: PreferenceCallback arguments fixed here: states are drawn uniformly, the teacher answers at once.
-    PREFERENCE_ONLY = ("sampling", "segment_length", "pool_factor", "teacher_kwargs", "answer_poll_every",
-                       "min_answers", "answer_wait_timeout", "answer_wait_poll")
+    PREFERENCE_ONLY = (
+        "sampling",
+        "segment_length",
+        "pool_factor",
+        "teacher_kwargs",
+        "answer_poll_every",
+        "min_answers",
+        "answer_wait_timeout",
+        "answer_wait_poll",
+    )
 
-    def __init__(self, teacher: str = "scripted", end_share: float = 0.5,
-                 state_dir: str | os.PathLike = "sparse_reward", **kwargs: Any):
+    def __init__(
+        self, teacher: str = "scripted", end_share: float = 0.5, state_dir: str | os.PathLike = "sparse_reward", **kwargs: Any
+    ):
         if teacher not in STAGE_TEACHERS:
             raise ValueError(f"Unknown sparse-reward teacher {teacher!r}; valid teachers are {list(STAGE_TEACHERS)}.")
         if not 0.0 <= end_share <= 1.0:
@@ -257,8 +298,9 @@ class SparseRewardCallback(PreferenceCallback):
         if fixed:
             raise ValueError(f"SparseRewardCallback takes no {fixed} (preference queries only).")
         # Every episode with a transition is in the pool (segment_length 1); answers never come late.
-        super().__init__(teacher=teacher, state_dir=state_dir, sampling="uniform", segment_length=1,
-                         answer_poll_every=None, **kwargs)
+        super().__init__(
+            teacher=teacher, state_dir=state_dir, sampling="uniform", segment_length=1, answer_poll_every=None, **kwargs
+        )
         self.end_share = float(end_share)
 
     def _build_learner(self) -> None:
@@ -273,8 +315,7 @@ class SparseRewardCallback(PreferenceCallback):
         for query in queries:
             self.asked.add(query.key)
             stage = self.teacher.answer(query)
-            self.store.record_state(self.run_name, self.task, query, stage, self.teacher.name,
-                                    meta={"session": self.sessions})
+            self.store.record_state(self.run_name, self.task, query, stage, self.teacher.name, meta={"session": self.sessions})
             self.labels.add(query.obs, stage)
         return len(queries), len(queries)
 

@@ -16,9 +16,10 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+from collections.abc import Iterable
 from contextlib import closing
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 from sb3_skip.database import SQLiteStore
 from sb3_skip.preferences.segments import Segment
@@ -36,6 +37,7 @@ def check_label(label: float) -> float:
     if value not in LABEL_VALUES:
         raise ValueError(f"A preference label must be one of {LABEL_VALUES}, got {label!r}.")
     return value
+
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS preference_queries (
@@ -118,8 +120,9 @@ class PreferenceStore(SQLiteStore):
     # ------------------------------------------------------------------ writing
 
     @staticmethod
-    def _insert_query(db: sqlite3.Connection, run: str, task: str, seg0: Segment, seg1: Segment,
-                      priority: float, meta: dict[str, Any] | None) -> int:
+    def _insert_query(
+        db: sqlite3.Connection, run: str, task: str, seg0: Segment, seg1: Segment, priority: float, meta: dict[str, Any] | None
+    ) -> int:
         key = pair_key(seg0, seg1)
         row = db.execute("SELECT id FROM preference_queries WHERE run = ? AND pair_key = ?", (run, key)).fetchone()
         if row is not None:
@@ -150,8 +153,9 @@ class PreferenceStore(SQLiteStore):
             (int(query_id), value, annotator, time.time()),
         )
 
-    def post(self, run: str, task: str, seg0: Segment, seg1: Segment, priority: float = 0.0,
-             meta: dict[str, Any] | None = None) -> int:
+    def post(
+        self, run: str, task: str, seg0: Segment, seg1: Segment, priority: float = 0.0, meta: dict[str, Any] | None = None
+    ) -> int:
         """Add a query (committed before returning); the same pair in the same run gives its existing id.
 
         :param run: the training run asking
@@ -176,8 +180,17 @@ class PreferenceStore(SQLiteStore):
         with closing(self._connect()) as db, db:
             self._insert_answer(db, query_id, label, annotator)
 
-    def record(self, run: str, task: str, seg0: Segment, seg1: Segment, label: float | None, annotator: str,
-               priority: float = 0.0, meta: dict[str, Any] | None = None) -> int:
+    def record(
+        self,
+        run: str,
+        task: str,
+        seg0: Segment,
+        seg1: Segment,
+        label: float | None,
+        annotator: str,
+        priority: float = 0.0,
+        meta: dict[str, Any] | None = None,
+    ) -> int:
         """Post a query and its answer in one transaction (a simulated teacher's answer).
 
         A pair already answered in this run keeps its first answer (it is not asked again).
@@ -201,9 +214,17 @@ class PreferenceStore(SQLiteStore):
     @staticmethod
     def _row(row: tuple) -> StoredQuery:
         return StoredQuery(
-            id=int(row[0]), created_at=float(row[1]), run=row[2], task=row[3], priority=float(row[4]),
-            seg0=Segment.from_bytes(row[5]), seg1=Segment.from_bytes(row[6]), meta=json.loads(row[7]),
-            status=row[8], label=None if row[9] is None else float(row[9]), annotator=row[10],
+            id=int(row[0]),
+            created_at=float(row[1]),
+            run=row[2],
+            task=row[3],
+            priority=float(row[4]),
+            seg0=Segment.from_bytes(row[5]),
+            seg1=Segment.from_bytes(row[6]),
+            meta=json.loads(row[7]),
+            status=row[8],
+            label=None if row[9] is None else float(row[9]),
+            annotator=row[10],
         )
 
     def get(self, query_id: int) -> StoredQuery:
@@ -314,16 +335,19 @@ class PreferenceStore(SQLiteStore):
         if run is not None:
             clauses.append("run = ?")
             params.append(run)
-        sql = (f"SELECT id, run, task, priority, pair_key FROM preference_queries WHERE {' AND '.join(clauses)} "
-               "ORDER BY priority DESC, id")
+        sql = (
+            f"SELECT id, run, task, priority, pair_key FROM preference_queries WHERE {' AND '.join(clauses)} "
+            "ORDER BY priority DESC, id"
+        )
         with closing(self._connect()) as db:
             return [(int(r[0]), r[1], r[2], float(r[3]), r[4]) for r in db.execute(sql, params)]
 
     def query_summary(self, query_id: int) -> tuple[int, str, str, float, str, str]:
         """``(id, run, task, priority, pair_key, status)`` of one query, without its segments."""
         with closing(self._connect()) as db:
-            row = db.execute("SELECT id, run, task, priority, pair_key, status FROM preference_queries WHERE id = ?",
-                             (int(query_id),)).fetchone()
+            row = db.execute(
+                "SELECT id, run, task, priority, pair_key, status FROM preference_queries WHERE id = ?", (int(query_id),)
+            ).fetchone()
         if row is None:
             raise QueryNotFound(f"No preference query with id {query_id}.")
         return int(row[0]), row[1], row[2], float(row[3]), row[4], row[5]
@@ -343,9 +367,19 @@ class PreferenceStore(SQLiteStore):
         out = []
         for query_id, run_name, task, priority, key, asked_at, status, label, annotator, answered_at in rows:
             seg0, _, seg1 = key.partition("|")
-            out.append({
-                "query_id": int(query_id), "run": run_name, "task": task, "segment0": seg0, "segment1": seg1,
-                "priority": float(priority), "status": status, "label": None if label is None else float(label),
-                "annotator": annotator, "asked_at": float(asked_at), "answered_at": float(answered_at),
-            })
+            out.append(
+                {
+                    "query_id": int(query_id),
+                    "run": run_name,
+                    "task": task,
+                    "segment0": seg0,
+                    "segment1": seg1,
+                    "priority": float(priority),
+                    "status": status,
+                    "label": None if label is None else float(label),
+                    "annotator": annotator,
+                    "asked_at": float(asked_at),
+                    "answered_at": float(answered_at),
+                }
+            )
         return out

@@ -82,7 +82,7 @@ class SubtaskLabels:
         return {"obs_dim": self.obs_dim, "n_subtasks": self.n_subtasks, **self.arrays()}
 
     @classmethod
-    def from_state_dict(cls, state: dict[str, Any]) -> "SubtaskLabels":
+    def from_state_dict(cls, state: dict[str, Any]) -> SubtaskLabels:
         labels = cls(state["obs_dim"], state["n_subtasks"])
         for obs, stage in zip(state["obs"], state["stages"]):
             labels.add(obs, int(stage))
@@ -171,8 +171,15 @@ class SubtaskClassifier(LearnedReward):
             "targets": th.as_tensor(completion_targets(arrays["stages"], self.n_subtasks), device=self.device),
             "weights": th.as_tensor(stage_weights(arrays["stages"]) if len(labels) else np.zeros(0), device=self.device),
         }
-        return self._fit(len(labels), max_epochs, batch_size, target_accuracy, rng,
-                         lambda member, rows: self._member_loss(data, member, rows), float(self.n_members))
+        return self._fit(
+            len(labels),
+            max_epochs,
+            batch_size,
+            target_accuracy,
+            rng,
+            lambda member, rows: self._member_loss(data, member, rows),
+            float(self.n_members),
+        )
 
     @staticmethod
     def _member_loss(data: dict[str, th.Tensor], member: nn.Module, rows: th.Tensor) -> tuple[th.Tensor, float]:

@@ -41,8 +41,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -116,7 +117,7 @@ class PreferenceTeacher(ABC):
         """State to save with a resumable run."""
         return {}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(self, state: dict[str, Any]) -> None:  # noqa: B027  (a hook: nothing to restore by default)
         """Restore :meth:`state_dict`."""
 
 
@@ -303,7 +304,7 @@ class HumanTeacher(PreferenceTeacher):
 
     asynchronous = True
 
-    def __init__(self, store: "PreferenceStore", run: str, task: str, name: str = "human"):
+    def __init__(self, store: PreferenceStore, run: str, task: str, name: str = "human"):
         self.store, self.run, self.task, self.name = store, run, task, name
         self.consumed: set[int] = set()
 
@@ -333,7 +334,7 @@ def make_teacher(
     name: str,
     task_subtasks: Sequence[str] | str,
     seed: int = 0,
-    store: "PreferenceStore | None" = None,
+    store: PreferenceStore | None = None,
     run: str = "default",
     task: str | None = None,
     **overrides: Any,
@@ -354,7 +355,9 @@ def make_teacher(
         if overrides:
             raise ValueError(f"The human teacher takes no noise settings, got {sorted(overrides)}.")
         if task is None:
-            subtasks = TASKS[task_subtasks].subtasks if isinstance(task_subtasks, str) and task_subtasks in TASKS else task_subtasks
+            subtasks = (
+                TASKS[task_subtasks].subtasks if isinstance(task_subtasks, str) and task_subtasks in TASKS else task_subtasks
+            )
             task = ", ".join(validate_subtasks(subtasks))
         return HumanTeacher(store, run=run, task=task)
     if name not in TEACHER_PRESETS:

@@ -82,7 +82,7 @@ class SkillCheckpoint:
         return atomic_torch_save(payload, path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "SkillCheckpoint":
+    def load(cls, path: str | os.PathLike) -> SkillCheckpoint:
         """Read a checkpoint written by :meth:`save`."""
         path = Path(path)
         if not path.is_file():
@@ -94,7 +94,9 @@ class SkillCheckpoint:
         if not isinstance(payload, dict) or payload.get("format") != "sb3_skip.skills":
             raise ValueError(f"{path} is not an sb3_skip skill checkpoint.")
         if payload["format_version"] > FORMAT_VERSION:
-            raise ValueError(f"{path} has checkpoint format {payload['format_version']}; this sb3_skip reads up to {FORMAT_VERSION}.")
+            raise ValueError(
+                f"{path} has checkpoint format {payload['format_version']}; this sb3_skip reads up to {FORMAT_VERSION}."
+            )
         config = SkillModelConfig(**payload["config"])
         model = build_model(config)
         model.load_state_dict(payload["model"])
@@ -132,6 +134,7 @@ class SkillCheckpoint:
             problems.append(f"action size {act_shape} != {(self.config.action_dim,)} of the checkpoint")
         if problems:
             raise ValueError(
-                "The skill checkpoint does not fit this env: " + "; ".join(problems)
+                "The skill checkpoint does not fit this env: "
+                + "; ".join(problems)
                 + ". Extract skills from data of this env (`sb3-skip extract`) or use the matching env."
             )

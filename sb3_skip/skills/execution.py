@@ -34,7 +34,9 @@ class NumpyMLP:
             if isinstance(module, th.nn.Linear):
                 self.layers.append(("linear", module.weight.detach().numpy().T.copy(), module.bias.detach().numpy().copy()))
             elif isinstance(module, th.nn.LayerNorm):
-                self.layers.append(("norm", module.weight.detach().numpy().copy(), module.bias.detach().numpy().copy(), module.eps))
+                self.layers.append(
+                    ("norm", module.weight.detach().numpy().copy(), module.bias.detach().numpy().copy(), module.eps)
+                )
             elif isinstance(module, th.nn.LeakyReLU) and 0 <= module.negative_slope < 1:
                 self.layers.append(("leaky", np.float32(module.negative_slope)))
             else:
@@ -140,5 +142,7 @@ def rollout_prior_skills(
             completed += [s for s in subtasks_done(data.qpos) if s not in done_at_start and s not in completed]
             if steps >= max_steps:
                 break
-    displacement = sum(float(np.linalg.norm(data.qpos[SUBTASK_QPOS_INDICES[s]] - start[SUBTASK_QPOS_INDICES[s]])) for s in SUBTASKS)
+    displacement = sum(
+        float(np.linalg.norm(data.qpos[SUBTASK_QPOS_INDICES[s]] - start[SUBTASK_QPOS_INDICES[s]])) for s in SUBTASKS
+    )
     return PriorRolloutResult(completed, displacement, steps)

@@ -32,10 +32,11 @@ from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM
 from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
 from sb3_skip.feedback.teachers import SourceTeacher
 from sb3_skip.skills.checkpoint import SkillCheckpoint, atomic_torch_save
-from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
+from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
+
 
 def _check_dataset(dataset: OfflineDataset) -> None:
     for episode in dataset:
@@ -96,8 +97,7 @@ class SkillExtractor:
         labels = {index[e]: LABELS[label] for e, label in given.items() if e in index}
         if not labels:
             raise ValueError(
-                f"No labels for this dataset in {self.config.label_path}: use --teacher simulated or label "
-                "trajectories first."
+                f"No labels for this dataset in {self.config.label_path}: use --teacher simulated or label trajectories first."
             )
         return labels
 
@@ -115,7 +115,13 @@ class SkillExtractor:
                 self.logger.dump(step)
 
         train_classifier(
-            self.classifier, self.sampler, self.classifier_normalizer, labels, self.config.classifier_steps, self.rng, on_step=on_step
+            self.classifier,
+            self.sampler,
+            self.classifier_normalizer,
+            labels,
+            self.config.classifier_steps,
+            self.rng,
+            on_step=on_step,
         )
         bar.close()
         unlabelled = np.array([e for e in range(len(self.sampler)) if e not in labels])

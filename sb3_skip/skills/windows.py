@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 import torch as th
@@ -29,7 +29,7 @@ class StateNormalizer:
     STD_FLOOR = 0.05
 
     @classmethod
-    def fit(cls, states: np.ndarray, weights: np.ndarray | None = None) -> "StateNormalizer":
+    def fit(cls, states: np.ndarray, weights: np.ndarray | None = None) -> StateNormalizer:
         """Statistics of a (N, obs_dim) array of states, optionally weighted per state.
 
         :param states: the states
@@ -61,7 +61,7 @@ class StateNormalizer:
         return {"mean": np.asarray(self.mean, dtype=np.float64), "std": np.asarray(self.std, dtype=np.float64), "clip": self.clip}
 
     @classmethod
-    def from_state_dict(cls, state: dict) -> "StateNormalizer":
+    def from_state_dict(cls, state: dict) -> StateNormalizer:
         return cls(mean=np.asarray(state["mean"]), std=np.asarray(state["std"]), clip=float(state["clip"]))
 
 

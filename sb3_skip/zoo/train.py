@@ -31,8 +31,9 @@ import contextlib
 import importlib
 import os
 import sys
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, Iterator, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import yaml
 
@@ -50,8 +51,7 @@ OFF_POLICY = ("sac", "prior_sac", "tqc", "td3", "atomic_sac", "flat_sac")
 #: Algorithms whose prior must be a flat behaviour prior given with ``--skills``.
 FLAT_PRIOR = ("flat_sac",)
 #: How to make the flat prior (in the error when it is missing).
-FLAT_PRIOR_COMMAND = ("sb3-skip extract --model flat --expert-only --weighting none "
-                      "--dataset data/kitchen-noisy-v0 --out flat.pt")
+FLAT_PRIOR_COMMAND = "sb3-skip extract --model flat --expert-only --weighting none --dataset data/kitchen-noisy-v0 --out flat.pt"
 #: Keys of ``preferences.yml`` that the env wrapper needs too.
 _WRAPPER_KEYS = {"n_members": "n_members", "hidden": "hidden", "n_layers": "n_layers", "reward_seed": "seed"}
 
@@ -75,12 +75,20 @@ class LearnedRewardKind(NamedTuple):
 
 #: The learned rewards of ``--reward``: SkiP's preferences and the ablation's sparse subtask reward.
 LEARNED_REWARDS = {
-    "preferences": LearnedRewardKind("preference", "default", "preferences",
-                                     "sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper",
-                                     "sb3_skip.preferences.callback.PreferenceCallback"),
-    "sparse": LearnedRewardKind("sparse-reward", "sparse_reward", "sparse_reward",
-                                "sb3_skip.preferences.sparse_reward.SparseRewardWrapper",
-                                "sb3_skip.preferences.sparse_reward.SparseRewardCallback"),
+    "preferences": LearnedRewardKind(
+        "preference",
+        "default",
+        "preferences",
+        "sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper",
+        "sb3_skip.preferences.callback.PreferenceCallback",
+    ),
+    "sparse": LearnedRewardKind(
+        "sparse-reward",
+        "sparse_reward",
+        "sparse_reward",
+        "sb3_skip.preferences.sparse_reward.SparseRewardWrapper",
+        "sb3_skip.preferences.sparse_reward.SparseRewardCallback",
+    ),
 }
 
 
@@ -117,8 +125,13 @@ def _items(value: Any) -> list[Any]:
 
 def _named(entries: Any, suffix: str) -> list[dict[str, Any]]:
     """The keyword dicts of the wrappers / callbacks whose class path ends with ``suffix``."""
-    return [kwargs for item in _items(entries) if isinstance(item, dict)
-            for name, kwargs in item.items() if name.endswith(suffix) and isinstance(kwargs, dict)]
+    return [
+        kwargs
+        for item in _items(entries)
+        if isinstance(item, dict)
+        for name, kwargs in item.items()
+        if name.endswith(suffix) and isinstance(kwargs, dict)
+    ]
 
 
 def in_skill_space(entry: dict[str, Any]) -> bool:
@@ -139,8 +152,9 @@ def _learned_reward_settings(configs: dict[str, Any], block: str, entry: dict[st
     return {**base, **overrides}
 
 
-def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict[str, Any],
-                    reward: str = "preferences") -> dict[str, Any]:
+def add_preferences(
+    entry: dict[str, Any], algo: str, env_id: str, options: dict[str, Any], reward: str = "preferences"
+) -> dict[str, Any]:
     """Add a learned reward's env wrapper and callback to a resolved zoo entry (in place).
 
     :param entry: the algorithm's entry for ``env_id``
@@ -155,8 +169,9 @@ def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict
 
     kind = LEARNED_REWARDS[reward]
     if algo not in OFF_POLICY:
-        raise ValueError(f"--reward {reward} needs an off-policy algorithm with a replay buffer ({', '.join(OFF_POLICY)}), "
-                         f"got --algo {algo}.")
+        raise ValueError(
+            f"--reward {reward} needs an off-policy algorithm with a replay buffer ({', '.join(OFF_POLICY)}), got --algo {algo}."
+        )
     with open(CONFIG_DIR / "preferences.yml") as f:
         configs = yaml.load(f, Loader=yaml.UnsafeLoader)
     settings = _learned_reward_settings(configs, kind.block, entry, env_id)
@@ -193,8 +208,10 @@ def add_preferences(entry: dict[str, Any], algo: str, env_id: str, options: dict
 def check_flat_prior(algo: str, skills: str | None) -> None:
     """Refuse a missing or skill (not flat) checkpoint for an algorithm regularised toward a flat prior."""
     if skills is None:
-        raise ValueError(f"--algo {algo} needs a flat behaviour-prior checkpoint (there is no embedded one): make it "
-                         f"from the dataset's expert data with `{FLAT_PRIOR_COMMAND}` and pass --skills flat.pt.")
+        raise ValueError(
+            f"--algo {algo} needs a flat behaviour-prior checkpoint (there is no embedded one): make it "
+            f"from the dataset's expert data with `{FLAT_PRIOR_COMMAND}` and pass --skills flat.pt."
+        )
     from sb3_skip.skills.checkpoint import SkillCheckpoint
 
     kind = SkillCheckpoint.load(skills).config.kind
@@ -215,8 +232,9 @@ def add_behaviour_cloning(entry: dict[str, Any], algo: str, options: dict[str, A
     options = {k: v for k, v in options.items() if v is not None}
     callbacks = _named(entry.get("callback"), "BehaviourCloningCallback")
     if options and not callbacks:
-        raise ValueError(f"--bc-dataset and --bc-steps apply to algorithms pre-trained by behaviour cloning "
-                         f"(atomic_sac), not --algo {algo}.")
+        raise ValueError(
+            f"--bc-dataset and --bc-steps apply to algorithms pre-trained by behaviour cloning (atomic_sac), not --algo {algo}."
+        )
     for kwargs in callbacks:
         if "dataset" in options:
             resolve_dataset_path(options["dataset"])  # a clear error now, not after the envs started
@@ -224,9 +242,11 @@ def add_behaviour_cloning(entry: dict[str, Any], algo: str, options: dict[str, A
             kwargs["dataset"] = str(path.resolve()) if path.exists() else str(options["dataset"])
         kwargs["gradient_steps"] = int(options.get("gradient_steps", kwargs.get("gradient_steps", 10_000)))
         if preferences and kwargs.get("dataset") is None and kwargs["gradient_steps"] > 0:
-            raise ValueError(f"--algo {algo} --reward preferences is the Atomic Preferences (PEBBLE) baseline: its actor "
-                             "is pre-trained by behaviour cloning on the expert data; pass --bc-dataset DIR (the "
-                             "`sb3-skip collect` dataset), or --bc-steps 0 to train without pre-training.")
+            raise ValueError(
+                f"--algo {algo} --reward preferences is the Atomic Preferences (PEBBLE) baseline: its actor "
+                "is pre-trained by behaviour cloning on the expert data; pass --bc-dataset DIR (the "
+                "`sb3-skip collect` dataset), or --bc-steps 0 to train without pre-training."
+            )
 
 
 def resolve_config(
@@ -288,8 +308,7 @@ def resolve_config(
     return out
 
 
-def default_state_dir(folder: str | os.PathLike, algo: str, env_id: str, seed: int | None,
-                      reward: str = "preferences") -> Path:
+def default_state_dir(folder: str | os.PathLike, algo: str, env_id: str, seed: int | None, reward: str = "preferences") -> Path:
     """Where a learned-reward run keeps its labels, model and state unless told otherwise.
 
     :return: ``<folder>/<preferences|sparse_reward>/<algo>_<env_id>[_seed<seed>]``

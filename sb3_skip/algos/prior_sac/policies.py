@@ -108,8 +108,14 @@ class PriorSACPolicy(SACPolicy):
     :param kwargs: as for SB3's ``SACPolicy`` (``net_arch`` shapes the critics)
     """
 
-    def __init__(self, observation_space: spaces.Space, action_space: spaces.Box, lr_schedule: Schedule,
-                 prior_spec: dict[str, Any] | None = None, **kwargs: Any):
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        prior_spec: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ):
         if prior_spec is None:
             raise ValueError("PriorSACPolicy needs prior_spec: build the model with PriorSAC(skills=...).")
         if prior_spec["obs_dim"] != int(np.prod(observation_space.shape)) or prior_spec["out_dim"] != action_space.shape[0]:

@@ -76,8 +76,9 @@ class PriorSAC(SAC):
             self._skills = load_skills(skills)
             policy_kwargs["prior_spec"] = prior_spec_from_checkpoint(self._skills, latent_scale)
         kwargs.pop("ent_coef", None)
-        super().__init__(policy, env, learning_rate=learning_rate, policy_kwargs=policy_kwargs, ent_coef=1.0,
-                         _init_setup_model=False, **kwargs)
+        super().__init__(
+            policy, env, learning_rate=learning_rate, policy_kwargs=policy_kwargs, ent_coef=1.0, _init_setup_model=False, **kwargs
+        )
         if _init_setup_model:
             self._setup_model()
 
@@ -106,9 +107,7 @@ class PriorSAC(SAC):
             return self.policy.unscale_action(scaled), scaled
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
-    def act_and_diverge(
-        self, obs: th.Tensor, prior: tuple[th.Tensor, th.Tensor] | None = None
-    ) -> tuple[th.Tensor, th.Tensor]:
+    def act_and_diverge(self, obs: th.Tensor, prior: tuple[th.Tensor, th.Tensor] | None = None) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised actions a~pi(.|s) and D(s) (shape (B, 1)) from one actor pass.
 
         :param obs: the states
