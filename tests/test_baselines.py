@@ -52,6 +52,7 @@ def _sac(env, **kwargs):
     return SAC("MlpPolicy", env, seed=0, policy_kwargs=dict(net_arch=[64, 64]), buffer_size=1000, batch_size=16, **kwargs)
 
 
+@pytest.mark.slow
 def test_behaviour_cloning_brings_the_deterministic_action_to_the_expert():
     th.manual_seed(0)
     rng = np.random.default_rng(0)
@@ -91,6 +92,7 @@ def test_the_callback_clones_only_the_expert_episodes_before_the_first_step(tiny
     assert all(th.equal(a, b) for a, b in zip(weights, model.actor.parameters()))
 
 
+@pytest.mark.slow
 def test_atomic_preferences_label_50_step_segments_and_the_buffer_holds_the_learned_reward(tmp_path):
     import sb3_skip  # noqa: F401  (registers the kitchen ids)
 
@@ -180,6 +182,7 @@ def _tiny_checkpoint(tmp_path, dataset, kind):
     return out
 
 
+@pytest.mark.slow
 def test_flat_sac_without_a_flat_prior_says_how_to_make_one(tmp_path, tiny_dataset, capsys):
     from sb3_skip.cli.main import main
 
@@ -220,6 +223,7 @@ def test_flat_sac_without_a_flat_prior_says_how_to_make_one(tmp_path, tiny_datas
     assert "No dataset" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_runs_the_flat_prior_baseline_through_the_zoo(tmp_path, tiny_dataset):
     flat = _tiny_checkpoint(tmp_path, tiny_dataset, "flat")
@@ -261,6 +265,7 @@ def test_sb3_skip_train_runs_the_flat_prior_baseline_through_the_zoo(tmp_path, t
     assert model.policy.prior_spec["kind"] == "flat" and model.target_divergence == 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_runs_the_atomic_preferences_baseline_through_the_zoo(tmp_path, tiny_dataset):
     command = [

@@ -80,6 +80,7 @@ def _run(tmp_path, fake, **kwargs):
     )
 
 
+@pytest.mark.slow
 def test_resume_skips_finished_runs_and_restarts_killed_ones(tmp_path, fake, monkeypatch):
     monkeypatch.setenv("FAKE_FAIL", "KitchenKettle-v0 --reward true")  # the k oracle run "dies"
     _run(tmp_path, fake)

@@ -54,6 +54,7 @@ def test_a_decoder_that_does_nothing_is_caught(env_and_demo, window_starts_as_sk
     assert np.median(ee) > 0.01  # the demonstration's hand moves more than 1 cm in most windows
 
 
+@pytest.mark.slow
 def test_fidelity_of_a_real_checkpoint_and_prior_rollouts(tmp_path, env_and_demo):
     from sb3_skip.data.dataset import write_dataset
     from sb3_skip.skills import ExtractionConfig, extract_skills

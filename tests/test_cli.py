@@ -114,6 +114,7 @@ def test_invalid_numbers_are_rejected_by_argparse(argv, capsys):
     assert "error:" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_console_script_is_installed():
     script = Path(sys.executable).parent / "sb3-skip"
     result = subprocess.run([str(script), "collect", "--help"], capture_output=True, text=True, timeout=60)

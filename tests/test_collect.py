@@ -33,6 +33,7 @@ def test_random_episode_starts_from_the_given_state():
     assert np.abs(record.actions).max() <= 1.0 and record.actions.std() > 0.4
 
 
+@pytest.mark.slow
 def test_collection_is_independent_of_the_worker_count():
     one = collect_episodes(n_expert=2, n_random=2, workers=1, seed=7, progress=False)
     two = collect_episodes(n_expert=2, n_random=2, workers=2, seed=7, progress=False)
@@ -48,6 +49,7 @@ def test_collection_is_independent_of_the_worker_count():
         assert np.min(np.abs(expert_states - record.qpos[0]).max(axis=1)) < 1e-12
 
 
+@pytest.mark.slow
 def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, monkeypatch, capsys):
     from sb3_skip.cli.main import main
 

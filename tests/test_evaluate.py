@@ -8,6 +8,7 @@ from sb3_skip.envs import make_kitchen_task
 from sb3_skip.wrappers import SkillEnv
 
 
+@pytest.mark.slow
 def test_evaluate_prints_the_table_and_writes_a_video(tmp_path, capsys):
     from sb3_skip.cli.main import main
 

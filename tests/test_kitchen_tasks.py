@@ -169,6 +169,7 @@ def test_importing_the_kitchen_does_not_print_the_adroit_notice():
     assert "AdroitHand" not in result.stderr and "AdroitHand" not in result.stdout
 
 
+@pytest.mark.slow
 def test_the_public_api_is_lazy():
     import subprocess
     import sys

@@ -72,6 +72,7 @@ def env(rendered, tmp_path):
     return client, path
 
 
+@pytest.mark.slow
 def test_open_queries_are_listed_by_priority_only_once_their_clips_exist(env):
     client, path = env
     response = client.get("/api/preferences/next", params={"limit": 10})

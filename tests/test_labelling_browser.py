@@ -40,6 +40,7 @@ def segment(key: str, seed: int) -> Segment:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_a_browser_sees_two_playing_clips_and_answers_by_keyboard(tmp_path):
     if not Path(CHROMIUM).is_file():

@@ -74,6 +74,7 @@ def test_clip_settings_are_validated():
     assert ClipSettings().width == 256 and ClipSettings().height == 256
 
 
+@pytest.mark.slow
 def test_the_renderer_uses_fast_settings_and_poses_the_kitchen_from_qpos():
     import mujoco
 
@@ -110,6 +111,7 @@ def test_segments_render_from_atomic_states_first_then_boundary_states():
     assert len(subsample(np.arange(1000)[:, None], 1, 50)) == 50
 
 
+@pytest.mark.slow
 def test_the_worker_renders_by_priority_records_failures_and_names_files_by_content(tmp_path):
     path = tmp_path / "labels.db"
     store = PreferenceStore(path)
@@ -144,6 +146,7 @@ def test_the_worker_renders_by_priority_records_failures_and_names_files_by_cont
     worker.close()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_the_background_worker_process_renders_new_items_as_they_arrive(tmp_path):
     path = tmp_path / "labels.db"

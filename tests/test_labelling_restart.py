@@ -114,6 +114,7 @@ def _stop(process: subprocess.Popen) -> None:
     process.wait(10)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_every_answer_given_before_a_sigkill_is_there_after_the_restart(tmp_path):
     store_path = tmp_path / "labels.db"
@@ -210,6 +211,7 @@ def minari_root(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path_factory.mktemp("minari-root")))
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_trajectory_labels_given_in_the_app_are_what_extraction_reads(tmp_path, capsys):
     from sb3_skip.cli.main import main

@@ -98,6 +98,7 @@ class ScriptedClient(threading.Thread):
                 self.stop.wait(0.1)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_the_trainer_keeps_training_while_a_client_answers_through_the_api_and_the_reward_model_learns(tmp_path):
     state_dir = tmp_path / "prefs"
@@ -156,6 +157,7 @@ def test_answers_between_sessions_are_picked_up_without_waiting_for_the_next_ses
     assert model.get_env().get_attr("reward_model_version") == [1]
 
 
+@pytest.mark.slow
 def test_the_trainer_can_wait_once_for_a_minimum_of_answers_before_the_first_update(tmp_path):
     model, callback = _agent(tmp_path), _callback(tmp_path, min_answers=4, answer_wait_poll=0.05, answer_wait_timeout=120)
     store = PreferenceStore(tmp_path / "preferences.db")

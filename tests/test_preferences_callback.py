@@ -62,6 +62,7 @@ def _buffer_predictions(model, reward_model):
     return buffer.rewards[:rows], reward_model.predict(buffer.observations[:rows], buffer.actions[:rows])
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sessions_train_relabel_and_every_stored_reward_is_the_learned_one(tmp_path):
     model = _agent(tmp_path)
@@ -126,6 +127,7 @@ class Interrupt(BaseCallback):
         return True
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_an_interrupted_run_resumes_with_the_same_labels_and_reward_model(tmp_path):
     first = _callback(tmp_path)
@@ -168,6 +170,7 @@ def test_a_training_env_without_the_reward_wrapper_is_refused(tmp_path):
         model.learn(5, callback=_callback(tmp_path))
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_two_subprocess_envs_share_each_new_model_and_the_buffer_matches_it(tmp_path):
     from stable_baselines3.common.vec_env import SubprocVecEnv

@@ -55,6 +55,7 @@ def test_equal_answers_are_a_half_target_that_pulls_the_returns_together():
     np.testing.assert_allclose(probabilities, 0.5, atol=0.1)
 
 
+@pytest.mark.slow
 def test_training_stops_early_once_the_accuracy_exceeds_97_percent():
     rng = np.random.default_rng(2)
     model = RewardEnsemble(OBS, SKILL, seed=2)

@@ -70,6 +70,7 @@ def test_preference_options_are_checked(tmp_path, capsys):
         resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path, {"state_dir": tmp_path, "budget": 3})
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_resumes(tmp_path):
     command = [
@@ -133,6 +134,7 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
     assert torch_load(state_dir / "state.pt")["reward_model"]["version"] == state["reward_model"]["version"]
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_quickstart_runs_skip_end_to_end_and_prints_labels_and_the_success_table(tmp_path):
     command = [

@@ -82,9 +82,9 @@ def test_the_embedded_default_skills_run_in_the_kitchen():
     checkpoint = SkillCheckpoint.load(default_skills_path())
     assert checkpoint.info["extraction"]["weighting"] == "skip"
     assert checkpoint.info["metrics"]["classifier_accuracy_unlabelled"] >= 0.95
-    # Saved before the classifier's inputs were a setting: read back as the whole-window classifier
-    # it is (an actions-only one would not accept its weights).
-    assert checkpoint.classifier.inputs == "window"
+    # The extraction defaults of 2026-12-16: actions-only classifier, executed-action loss, cosine schedule.
+    assert checkpoint.classifier.inputs == checkpoint.info["extraction"]["classifier_input"] == "actions"
+    assert checkpoint.info["extraction"]["lr_schedule"] == "cosine"
     env = SkillEnv(make_kitchen_task("m"))  # no checkpoint given: the embedded default
     obs, _ = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.zeros(10, dtype=np.float32))

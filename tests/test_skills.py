@@ -64,6 +64,7 @@ def _config(tmp_path, dataset, **kwargs) -> ExtractionConfig:
     return ExtractionConfig(**defaults)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("inputs", ["actions", "window"])
 def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset, inputs):
     extractor = SkillExtractor(_config(tmp_path, tiny_dataset, classifier_input=inputs))
@@ -76,6 +77,7 @@ def test_classifier_separates_the_two_sources(tmp_path, tiny_dataset, inputs):
     assert weights[expert].mean() > 0.8 and weights[~expert].mean() < 0.2
 
 
+@pytest.mark.slow
 def test_weighted_sampling_fills_batches_with_structured_windows_and_corrects_their_weight(tmp_path, tiny_dataset):
     uniform = SkillExtractor(_config(tmp_path / "u", tiny_dataset, sampling="uniform"))
     weighted = SkillExtractor(_config(tmp_path / "w", tiny_dataset, batch_size=256))
@@ -138,6 +140,7 @@ def test_the_prior_term_is_weighted_per_window():
     assert any(not th.allclose(a, b) for a, b in zip(weighted, slip))
 
 
+@pytest.mark.slow
 def test_the_actions_classifier_does_not_look_at_states(tmp_path, tiny_dataset):
     scores = {}
     for inputs in ("actions", "window"):
@@ -150,6 +153,7 @@ def test_the_actions_classifier_does_not_look_at_states(tmp_path, tiny_dataset):
     assert (scores["window"][0] - scores["window"][1]).abs().max() > 1e-3
 
 
+@pytest.mark.slow
 def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
     checkpoint = extract_skills(_config(tmp_path, tiny_dataset))
     loaded = SkillCheckpoint.load(tmp_path / "skills.pt")
@@ -168,6 +172,7 @@ def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
     assert loaded.latent_scale is not None and loaded.latent_scale.shape == (10,)
 
 
+@pytest.mark.slow
 def test_skill_statistics_are_weighted_like_the_loss(tmp_path, tiny_dataset):
     checkpoint = extract_skills(_config(tmp_path, tiny_dataset))
     velocity = slice(9, 18)
@@ -181,6 +186,7 @@ def test_skill_statistics_are_weighted_like_the_loss(tmp_path, tiny_dataset):
     assert unweighted.normalizer.std[velocity].mean() > 0.4 and unweighted.classifier_normalizer is None
 
 
+@pytest.mark.slow
 def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset, monkeypatch):
     crashing = SkillExtractor(_config(tmp_path, tiny_dataset, steps=40))
     original = crashing.train_step
@@ -202,6 +208,7 @@ def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset, monkeypatch):
         SkillExtractor(_config(tmp_path, tiny_dataset, steps=40, beta=1e-2)).run()
 
 
+@pytest.mark.slow
 def test_other_weightings_and_models_train(tmp_path, tiny_dataset):
     for kwargs in (
         dict(weighting="none"),
@@ -313,6 +320,7 @@ def test_the_numpy_decoder_matches_torch():
         np.testing.assert_allclose(decoder.action(obs, 0), expected, atol=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("decoder_kind", ["closed_loop", "open_loop"])
 def test_a_decoder_fitted_to_saturated_actions_reproduces_them_when_executed(decoder_kind):
     """The loss scores the executed action tanh(output): saturated commands (|a| = 0.98, as the

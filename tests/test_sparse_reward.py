@@ -162,6 +162,7 @@ def _stored_and_learned(model, classifier):
     return buffer.rewards[:rows], classifier.transition_rewards(obs, None, next_obs)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sessions_learn_the_sparse_reward_and_no_true_reward_reaches_the_buffer(tmp_path):
     model = _agent(tmp_path)
@@ -215,6 +216,7 @@ def test_a_new_process_resumes_the_labels_and_classifier_and_a_preference_run_is
         PreferenceCallback(subtasks="m", state_dir=tmp_path, **NET).init_callback(_agent(tmp_path))
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_two_subprocess_envs_share_each_new_classifier_and_the_buffer_matches_it(tmp_path):
     from stable_baselines3.common.vec_env import SubprocVecEnv
@@ -289,6 +291,7 @@ def test_the_zoo_entry_adds_the_sparse_wrapper_and_callback_and_options_are_chec
         assert message in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_reward_sparse_runs_through_the_zoo(tmp_path):
     command = [

@@ -10,6 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_rl_zoo_trains_sac_on_a_kitchen_task(tmp_path):
     command = [
@@ -46,6 +47,7 @@ def test_rl_zoo_trains_sac_on_a_kitchen_task(tmp_path):
     assert (run / "KitchenMicrowave-v0" / "config.yml").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_runs_prior_sac_through_the_zoo(tmp_path):
     command = [
@@ -102,6 +104,7 @@ def test_train_refuses_unknown_algorithms_and_envs(tmp_path, capsys):
         main(["collect", "--bogus"])
 
 
+@pytest.mark.slow
 def test_any_ordered_subtask_list_trains_from_the_command_line(tmp_path):
     from sb3_skip.zoo.train import CONFIG_DIR, resolve_config
 
