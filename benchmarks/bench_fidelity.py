@@ -2,7 +2,11 @@
 
 Usage:
   python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
-      [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--workers 2] [--out fidelity.json]
+      [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--workers 2] [--out fidelity.json] \
+      [--merge EARLIER.json ...]
+
+``--merge`` prints earlier ``--out`` files' checkpoints beside the new ones (demonstration seeds and
+episode seeds are fixed, so a checkpoint's numbers do not depend on the invocation).
 
 For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds no collection
 uses; checked against ``--dataset`` when given):
@@ -130,14 +134,30 @@ def print_fidelity(results: dict) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--skills", nargs="+", required=True, help="NAME=CHECKPOINT pairs")
+    parser.add_argument("--skills", nargs="+", default=[], help="NAME=CHECKPOINT pairs")
+    parser.add_argument("--merge", nargs="+", default=[], help="earlier --out files to report beside the new checkpoints")
     parser.add_argument("--demos", type=int, default=20, help="fresh demonstrations per subtask")
     parser.add_argument("--episodes", type=int, default=50, help="prior-rollout episodes per task (0: skip (c))")
     parser.add_argument("--dataset", default=None, help="training dataset whose seeds the demonstrations must avoid")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")
     args = parser.parse_args()
+    if not args.skills and not args.merge:
+        parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
+    earlier = {}
+    for path in args.merge:
+        with open(path) as f:
+            stored = json.load(f)
+        if (stored["args"]["demos"], stored["args"]["episodes"]) != (args.demos, args.episodes):
+            parser.error(
+                f"{path} used --demos {stored['args']['demos']} --episodes {stored['args']['episodes']}: "
+                f"merge only results of --demos {args.demos} --episodes {args.episodes}."
+            )
+        twice = sorted((set(earlier) | set(skills)) & set(stored["results"]))
+        if twice:
+            parser.error(f"{', '.join(twice)} would be reported twice: rename the new checkpoint.")
+        earlier.update(stored["results"])
     missing = [p for p in skills.values() if not os.path.isfile(p)]
     if missing:
         parser.error(f"no such checkpoint: {', '.join(missing)}")
@@ -146,7 +166,7 @@ def main() -> None:
             [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset)
         )
     start = time.perf_counter()
-    results = evaluate_fidelity(skills, args.demos, args.episodes, args.workers)
+    results = {**earlier, **(evaluate_fidelity(skills, args.demos, args.episodes, args.workers) if skills else {})}
     print(
         f"{args.demos} fresh demonstrations per subtask, {args.episodes} prior episodes per task, "
         f"{time.perf_counter() - start:.0f} s\n"
