@@ -29,7 +29,7 @@ import torch as th
 from sb3_skip.data.collect import DEMO_ACTION_NOISE
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv, subtasks_done, validate_subtasks
-from sb3_skip.skills.execution import SkillDecoder
+from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills
 
 #: Base of the fidelity demonstrations' seeds. Collection seeds are 32-bit hashes of
 #: ``(collection seed, kind, index, attempt)``; these are small consecutive integers, one block of
@@ -221,23 +221,9 @@ def prior_task_rollouts(decoder: SkillDecoder, task: str, episodes: int, seed: i
     subtasks = validate_subtasks(TASKS[task].subtasks)
     horizon = max_steps or TASKS[task].horizon
     env = KitchenTaskEnv(subtasks)
-    ordered, any_order = [], {s: 0 for s in subtasks}
-    for episode in range(episodes):
-        rng = np.random.default_rng(seed + episode)
-        obs, info = env.reset(seed=seed + episode)
-        seen: set[str] = set()
-        steps = 0
-        while steps < horizon and not info["is_success"]:
-            decoder.start(decoder.sample_prior(obs, rng))
-            for k in range(min(decoder.horizon, horizon - steps)):
-                obs, _, terminated, _, info = env.step(decoder.action(obs, k))
-                steps += 1
-                seen.update(subtasks_done(env.qpos, subtasks))
-                if terminated:
-                    break
-        ordered.append(info["subtasks_completed"])
-        for s in seen:
-            any_order[s] += 1
+    results = [rollout_prior_skills(env, decoder, seed + episode, max_steps=horizon) for episode in range(episodes)]
+    ordered = [r.ordered_completed for r in results]
+    any_order = {s: sum(s in r.subtasks_completed for r in results) for s in subtasks}
     return {
         "task": task,
         "episodes": episodes,

@@ -109,17 +109,22 @@ class PriorRolloutResult:
     :param subtasks_completed: subtasks whose goal state was reached during the episode (any order)
     :param object_displacement: summed L2 change of each subtask's joints from the start state
     :param steps: env steps taken
+    :param ordered_completed: leading subtasks of the env's task done at the end (its
+        ``info["subtasks_completed"]``, what the task reward counts; 0 for an env without it)
     """
 
     subtasks_completed: list[str] = field(default_factory=list)
     object_displacement: float = 0.0
     steps: int = 0
+    ordered_completed: int = 0
 
 
 def rollout_prior_skills(
     env: gym.Env, decoder: SkillDecoder, seed: int, max_steps: int = 280, deterministic: bool = False
 ) -> PriorRolloutResult:
     """One episode of skills drawn from the learned prior, each executed for H steps (no RL).
+
+    The episode ends after ``max_steps`` env steps, or earlier when the env terminates (its task is done).
 
     :param env: a kitchen task env (``env.unwrapped.data`` gives the simulator state)
     :param decoder: the skills
@@ -133,16 +138,17 @@ def rollout_prior_skills(
     start = data.qpos.copy()
     done_at_start = set(subtasks_done(start))
     completed: list[str] = []
-    steps = 0
-    while steps < max_steps:
+    steps, ordered, terminated = 0, 0, False
+    while steps < max_steps and not terminated:
         decoder.start(decoder.sample_prior(obs, rng, deterministic))
         for k in range(decoder.horizon):
-            obs, _, _, _, _ = env.step(decoder.action(obs, k))
+            obs, _, terminated, _, info = env.step(decoder.action(obs, k))
             steps += 1
+            ordered = info.get("subtasks_completed", ordered)
             completed += [s for s in subtasks_done(data.qpos) if s not in done_at_start and s not in completed]
-            if steps >= max_steps:
+            if steps >= max_steps or terminated:
                 break
     displacement = sum(
         float(np.linalg.norm(data.qpos[SUBTASK_QPOS_INDICES[s]] - start[SUBTASK_QPOS_INDICES[s]])) for s in SUBTASKS
     )
-    return PriorRolloutResult(completed, displacement, steps)
+    return PriorRolloutResult(completed, displacement, steps, ordered)
