@@ -70,6 +70,30 @@ def test_preference_options_are_checked(tmp_path, capsys):
         resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path, {"state_dir": tmp_path, "budget": 3})
 
 
+def test_teacher_kwargs_reach_the_teacher_over_its_preset(tmp_path, capsys):
+    from sb3_skip.cli.main import main
+    from sb3_skip.preferences import PreferenceCallback, make_teacher
+
+    options = {"state_dir": tmp_path / "p", "teacher": "mistake", "teacher_kwargs": {"eps_mistake": 0.3}}
+    entry = _entry(resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path, options))
+    callback = entry["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
+    assert callback["teacher_kwargs"] == {"eps_mistake": 0.3}
+    built = PreferenceCallback(**callback)
+    teacher = make_teacher(built.teacher_name, callback["subtasks"], **built.teacher_kwargs)
+    assert teacher.eps_mistake == 0.3 and teacher.name == "mistake"
+    with pytest.raises(SystemExit):
+        main(["train", "--env", "KitchenMicrowave-v0", "--reward", "preferences", "--teacher-kwargs", "eps:0.3"])
+    assert "KEY one of eps_mistake" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["quickstart", "--teacher-kwargs", "eps_mistake:high"])
+    assert "eps_mistake must be a number" in capsys.readouterr().err
+    assert main(["train", "--env", "KitchenMicrowave-v0", "--teacher-kwargs", "beta:1", "-f", str(tmp_path)]) == 2
+    assert "--teacher-kwargs apply only with --reward preferences" in capsys.readouterr().err
+    sparse = {"state_dir": tmp_path / "s", "teacher_kwargs": {"beta": 1.0}}
+    with pytest.raises(ValueError, match="Unknown sparse-reward settings"):
+        resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path, sparse, reward="sparse")
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_resumes(tmp_path):

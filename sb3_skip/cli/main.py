@@ -38,6 +38,42 @@ def _positive_int(text: str) -> int:
     return value
 
 
+#: The noise settings a simulated preference teacher takes (``ScriptedPreferenceTeacher``'s; not imported
+#: here to keep --help fast).
+TEACHER_NOISE_KEYS = ("eps_mistake", "eps_skip", "eps_equal", "beta", "gamma")
+
+
+class _TeacherKwargs(argparse.Action):
+    """``--teacher-kwargs eps_mistake:0.3 gamma:0.9``, as the zoo's ``--env-kwargs`` (numbers only)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        kwargs = {}
+        for item in values:
+            key, sep, text = item.partition(":")
+            if not sep or key not in TEACHER_NOISE_KEYS:
+                parser.error(
+                    f"{option_string} takes KEY:VALUE pairs with KEY one of {', '.join(TEACHER_NOISE_KEYS)}, got {item!r}"
+                )
+            try:
+                kwargs[key] = float(text)
+            except ValueError:
+                parser.error(f"{option_string} {key} must be a number, got {text!r}")
+        setattr(namespace, self.dest, kwargs)
+
+
+def _add_teacher_kwargs(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    parser.add_argument(
+        "--teacher-kwargs",
+        nargs="+",
+        action=_TeacherKwargs,
+        default=None,
+        metavar="KEY:VALUE",
+        help="noise settings of a simulated teacher over its preset, e.g. eps_mistake:0.3 (B-Pref's; keys: "
+        + ", ".join(TEACHER_NOISE_KEYS)
+        + ")",
+    )
+
+
 # --------------------------------------------------------------------------------------------------
 # collect
 # --------------------------------------------------------------------------------------------------
@@ -247,6 +283,7 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         help="scripted (= oracle) or a B-Pref noisy variant, or human (answers from the preference "
         "store, e.g. a labelling app); default scripted; sparse: scripted (= oracle) only",
     )
+    _add_teacher_kwargs(prefs)
     prefs.add_argument(
         "--label-budget", type=_positive_int, default=None, help="total queries (default 1000; sparse: queried states)"
     )
@@ -290,6 +327,7 @@ def _run_train(args: argparse.Namespace) -> int:
 
     options = {
         "teacher": args.teacher,
+        "teacher_kwargs": args.teacher_kwargs,
         "label_budget": args.label_budget,
         "query_batch": args.query_batch,
         "session_every": args.session_every,
@@ -299,7 +337,7 @@ def _run_train(args: argparse.Namespace) -> int:
         "state_dir": args.preference_dir,
     }
     given = [name for name, value in options.items() if value is not None]
-    only_preferences = [name for name in given if name in ("sampling", "min_answers", "answer_wait_timeout")]
+    only_preferences = [name for name in given if name in ("teacher_kwargs", "sampling", "min_answers", "answer_wait_timeout")]
     bc = {"dataset": args.bc_dataset, "gradient_steps": args.bc_steps}
     if args.reward == "true" and given or args.reward == "sparse" and only_preferences:
         names = given if args.reward == "true" else only_preferences
@@ -477,6 +515,7 @@ def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-f", "--log-folder", default="logs/quickstart", help="the zoo's log folder")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--teacher", choices=PREFERENCE_TEACHERS[:-1], default="scripted", help="simulated teacher")
+    _add_teacher_kwargs(parser)
     parser.add_argument(
         "-n", "--agent-steps", type=_positive_int, default=q["agent_steps"], help="skills executed in training (x10 env steps)"
     )
@@ -516,6 +555,7 @@ def _run_quickstart(args: argparse.Namespace) -> int:
     ]
     preferences = {
         "teacher": args.teacher,
+        **({"teacher_kwargs": args.teacher_kwargs} if args.teacher_kwargs else {}),
         "label_budget": args.label_budget,
         "session_every": n // 8,
         "query_batch": max(1, args.label_budget // 7),
@@ -527,7 +567,8 @@ def _run_quickstart(args: argparse.Namespace) -> int:
     labels = PreferenceStore(store).counts()["answered"]
     env, _ = make_eval_env(env_id, True, None)
     result = evaluate(load_agent(model_path), env, args.episodes, seed=args.seed + 1000, deterministic=True)
-    print(f"\nSkiP quickstart: {labels} labels from the {args.teacher} teacher; final agent {model_path}")
+    noise = "".join(f", {k} {v:g}" for k, v in (args.teacher_kwargs or {}).items())
+    print(f"\nSkiP quickstart: {labels} labels from the {args.teacher} teacher{noise}; final agent {model_path}")
     print("Deterministic policy, true task reward (which the agent never saw):")
     print(result.table("m"))
     return 0

@@ -160,7 +160,8 @@ def add_preferences(
     :param entry: the algorithm's entry for ``env_id``
     :param algo: the zoo algorithm (must have a replay buffer)
     :param env_id: the kitchen task id
-    :param options: ``state_dir`` (required), ``teacher``, ``seed`` and any key of the reward's block of
+    :param options: ``state_dir`` (required), ``teacher``, ``seed``, ``teacher_kwargs`` (preferences: the
+        teacher's noise settings, e.g. ``{"eps_mistake": 0.3}``) and any key of the reward's block of
         ``preferences.yml`` (``label_budget``, ``query_batch``, ``session_every``, ...); None values keep the file's
     :param reward: a key of :data:`LEARNED_REWARDS`: ``preferences`` or ``sparse``
     :return: the callback's keyword arguments
@@ -177,7 +178,8 @@ def add_preferences(
     settings = _learned_reward_settings(configs, kind.block, entry, env_id)
     options = dict(options)
     state_dir = Path(options.pop("state_dir")).resolve()
-    unknown = sorted(set(options) - set(settings) - {"teacher", "seed"})
+    extra = {"teacher", "seed"} | ({"teacher_kwargs"} if reward == "preferences" else set())
+    unknown = sorted(set(options) - set(settings) - extra)
     if unknown:
         raise ValueError(f"Unknown {kind.name} settings {unknown}; preferences.yml ({kind.block}) has {sorted(settings)}.")
     settings.update({k: v for k, v in options.items() if v is not None})
