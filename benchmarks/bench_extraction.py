@@ -130,9 +130,10 @@ def main() -> None:
     if args.fidelity_demos and skills:
         from bench_fidelity import evaluate_fidelity, print_fidelity
 
-        fidelity = evaluate_fidelity(skills, args.fidelity_demos, 0, args.workers)
+        fidelity, floor = evaluate_fidelity(skills, args.fidelity_demos, 0, args.workers)
         print()
-        print_fidelity(fidelity)
+        print_fidelity(fidelity, floor)
+        fidelity = {"results": fidelity, "noise_floor": floor}
     if args.out:
         with open(args.out, "w") as f:
             json.dump(

@@ -12,7 +12,8 @@ For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds
 uses; checked against ``--dataset`` when given):
 (a) posterior replay from the start state: share of demonstrations whose subtask the replay completes;
 (b) one skill from each recorded window start state: end-effector error and gripper-opening error
-    at the window's end, median and 90th percentile, in cm.
+    at the window's end, median and 90th percentile, in cm; beside it, for reference, the expert's
+    noise floor: the same error for the expert's own noise-free commands of each window.
 (c) For each task (m, k, mk, kb, mkb, kbc), ``--episodes`` episodes of the task's horizon with
     skills sampled from the learned prior (no RL): subtasks per episode in the task's order (what
     the task reward counts) and how many episodes did each of its subtasks (any order).
@@ -28,6 +29,7 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark import fidelity  # noqa: E402
@@ -54,6 +56,16 @@ def _subtask_job(job: tuple[str, str, str, int]) -> dict:
     return {"name": name, **result.summary()}
 
 
+def _floor_job(job: tuple[str, int]) -> dict:
+    subtask, demos = job
+    errors = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos)
+    return {
+        "subtask": subtask,
+        "ee_error_cm_median": float(100 * np.median(errors)),
+        "ee_error_cm_p90": float(100 * np.quantile(errors, 0.9)),
+    }
+
+
 def _task_job(job: tuple[str, str, str, int]) -> dict:
     name, path, task, episodes = job
     th.set_num_threads(1)
@@ -66,11 +78,13 @@ def dataset_seeds(path: str) -> list[int]:
     return [int(e.seed) for e in load_offline_dataset(path)]
 
 
-def evaluate_fidelity(skills: dict[str, str], demos: int, episodes: int, workers: int) -> dict:
-    """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``."""
+def evaluate_fidelity(skills: dict[str, str], demos: int, episodes: int, workers: int) -> tuple[dict, dict]:
+    """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``; and
+    the expert's noise floor of (b) by subtask."""
     subtask_jobs = [(n, p, s, demos) for n, p in skills.items() for s in SUBTASKS]
     task_jobs = [(n, p, t, episodes) for n, p in skills.items() for t in TASK_CODES]
     with mp.get_context("fork").Pool(workers) as pool:
+        floor = {row["subtask"]: row for row in pool.map(_floor_job, [(s, demos) for s in SUBTASKS], chunksize=1)}
         subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
         task_rows = pool.map(_task_job, task_jobs, chunksize=1) if episodes else []
     results = {name: {"checkpoint": path, "subtasks": {}, "tasks": {}} for name, path in skills.items()}
@@ -78,11 +92,11 @@ def evaluate_fidelity(skills: dict[str, str], demos: int, episodes: int, workers
         results[row.pop("name")]["subtasks"][row["subtask"]] = row
     for row in task_rows:
         results[row.pop("name")]["tasks"][row["task"]] = row
-    return results
+    return results, floor
 
 
-def print_fidelity(results: dict) -> None:
-    """One table per measurement, checkpoints side by side."""
+def print_fidelity(results: dict, floor: dict | None = None) -> None:
+    """One table per measurement, checkpoints side by side (and the expert's noise floor of (b))."""
     names = list(results)
     width = 15
     head = "".join(f"{n:>{max(width, len(n) + 2)}}" for n in names)
@@ -95,15 +109,16 @@ def print_fidelity(results: dict) -> None:
     for s in SUBTASKS:
         row(s, [f"{r['subtasks'][s]['replay_completed']}/{r['subtasks'][s]['demonstrations']}" for r in results.values()])
     print("\n(b) one skill from each window's recorded start: end-effector error, cm, median / 90th percentile")
-    print(f"{'subtask':<16}{head}")
+    print(f"{'subtask':<16}{head}" + (f"{'expert noise floor':>22}" if floor else ""))
     for s in SUBTASKS:
-        row(
-            s,
-            [
-                f"{r['subtasks'][s]['ee_error_cm_median']:.2f} / {r['subtasks'][s]['ee_error_cm_p90']:.2f}"
-                for r in results.values()
-            ],
+        cells = "".join(
+            f"{r['subtasks'][s]['ee_error_cm_median']:.2f} / {r['subtasks'][s]['ee_error_cm_p90']:.2f}".rjust(
+                max(width, len(n) + 2)
+            )
+            for n, r in results.items()
         )
+        reference = f"{floor[s]['ee_error_cm_median']:.2f} / {floor[s]['ee_error_cm_p90']:.2f}".rjust(22) if floor else ""
+        print(f"{s:<16}{cells}{reference}")
     print("\n(b) gripper-opening error, cm, median / 90th percentile")
     print(f"{'subtask':<16}{head}")
     for s in SUBTASKS:
@@ -145,7 +160,7 @@ def main() -> None:
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
-    earlier = {}
+    earlier, floor = {}, None
     for path in args.merge:
         with open(path) as f:
             stored = json.load(f)
@@ -158,6 +173,7 @@ def main() -> None:
         if twice:
             parser.error(f"{', '.join(twice)} would be reported twice: rename the new checkpoint.")
         earlier.update(stored["results"])
+        floor = floor or stored.get("noise_floor")
     missing = [p for p in skills.values() if not os.path.isfile(p)]
     if missing:
         parser.error(f"no such checkpoint: {', '.join(missing)}")
@@ -166,15 +182,16 @@ def main() -> None:
             [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset)
         )
     start = time.perf_counter()
-    results = {**earlier, **(evaluate_fidelity(skills, args.demos, args.episodes, args.workers) if skills else {})}
+    new, new_floor = evaluate_fidelity(skills, args.demos, args.episodes, args.workers) if skills else ({}, None)
+    results, floor = {**earlier, **new}, new_floor or floor
     print(
         f"{args.demos} fresh demonstrations per subtask, {args.episodes} prior episodes per task, "
         f"{time.perf_counter() - start:.0f} s\n"
     )
-    print_fidelity(results)
+    print_fidelity(results, floor)
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"args": vars(args), "results": results}, f, indent=1)
+            json.dump({"args": vars(args), "results": results, "noise_floor": floor}, f, indent=1)
 
 
 if __name__ == "__main__":

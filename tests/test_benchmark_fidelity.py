@@ -86,3 +86,18 @@ def test_fidelity_seeds_must_not_be_training_seeds():
     fidelity.check_seeds_unused(seeds, [1, 2, 3])
     with pytest.raises(ValueError, match="in the training dataset"):
         fidelity.check_seeds_unused(seeds, [seeds[3]])
+
+
+def test_the_noise_floor_is_the_action_noise_alone(env_and_demo):
+    from sb3_skip.experts import rollout_expert
+
+    env, demo = env_and_demo
+    seed = fidelity.fidelity_seeds("light switch", 1)[0]
+    same, clean = rollout_expert(env, ["light switch"], int(demo.seed), action_noise=0.05, return_clean_actions=True)
+    # The clean actions come with the very episode the benchmark replays; they differ by the noise.
+    assert int(demo.seed) == seed and np.array_equal(same.actions, demo.actions) and clean.shape == demo.actions.shape
+    assert 0.02 < np.abs(clean - demo.actions).mean() < 0.06
+    noisy = fidelity.noise_floor_errors(env, "light switch", 1)
+    # Without noise the floor is the restore's own inexactness (below 2 mm, as replaying the demo itself).
+    quiet = fidelity.noise_floor_errors(env, "light switch", 1, action_noise=0.0)
+    assert len(noisy) == len(demo.actions) // 10 and quiet.max() < 2e-3 and np.median(noisy) > 2 * np.median(quiet) + 2e-3

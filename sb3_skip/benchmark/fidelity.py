@@ -10,6 +10,10 @@ Three measurements of a skill checkpoint, each on the thing itself rather than o
   restored), execute that window's posterior mean for H steps; how far is the end effector from
   where the demonstration's was at the window's end, and how far apart are the gripper openings?
   Errors do not compound across skills here, so this isolates one skill's precision.
+- **the expert's noise floor** (a reference, not a property of the skills): from each window's
+  recorded start, execute the expert's own noise-free commands of that window; how far is the end
+  effector from where the noisy demonstration's was? A skill that reproduced the expert's
+  intention exactly but not the draw of its action noise would be this far off.
 - **prior rollouts**: episodes of a kitchen task in which skills sampled from the learned prior
   are executed (no RL); which of the task's subtasks get done, in the task's order and in any order.
 
@@ -75,6 +79,35 @@ def fresh_demonstrations(
         if len(demos) == count:
             return demos
     raise RuntimeError(f"The scripted expert completed {subtask} in only {len(demos)} of {4 * count} tries.")
+
+
+def noise_floor_errors(
+    env: KitchenTaskEnv, subtask: str, count: int, horizon: int = 10, action_noise: float = DEMO_ACTION_NOISE
+) -> np.ndarray:
+    """End-effector errors (metres) of the expert's noise-free commands, one per full window.
+
+    The demonstrations are those of :func:`fresh_demonstrations` (same seeds, so the same episodes);
+    from each window's recorded start the expert's actions before the noise are executed open loop
+    and the end effector is compared with the demonstration's at the window's end.
+    """
+    from sb3_skip.experts import rollout_expert
+
+    errors, found = [], 0
+    site = env.unwrapped.model.site("end_effector").id
+    for seed in fidelity_seeds(subtask, count):
+        demo, clean = rollout_expert(env, [subtask], seed, action_noise=action_noise, return_clean_actions=True)
+        if subtask not in demo.subtasks_completed:
+            continue
+        for start in range(0, len(demo.actions) - horizon + 1, horizon):
+            _restore(env, demo, start)
+            for action in clean[start : start + horizon]:
+                env.step(action)
+            reached = env.unwrapped.data.site_xpos[site].copy()
+            errors.append(float(np.linalg.norm(reached - _end_effector(env, demo.qpos[start + horizon]))))
+        found += 1
+        if found == count:
+            return np.asarray(errors)
+    raise RuntimeError(f"The scripted expert completed {subtask} in only {found} of {4 * count} tries.")
 
 
 def _windows(demo: EpisodeRecord, horizon: int) -> list[int]:

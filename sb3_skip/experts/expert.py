@@ -126,6 +126,8 @@ class ScriptedExpert:
         action = next(self._actions, None)
         if action is None:
             return None
+        #: The controller's own command before the noise (what a noise-free imitator would execute).
+        self.clean_action = np.clip(action, -1.0, 1.0).astype(np.float32)
         if self.action_noise > 0:
             action = action + self.rng.normal(0.0, self.action_noise, size=action.shape)
         return np.clip(action, -1.0, 1.0).astype(np.float32)
@@ -138,7 +140,8 @@ def rollout_expert(
     action_noise: float = 0.0,
     style: ExpertStyle | None = None,
     max_steps: int = 600,
-) -> EpisodeRecord:
+    return_clean_actions: bool = False,
+) -> EpisodeRecord | tuple[EpisodeRecord, np.ndarray]:
     """Run a scripted demonstration from the env's reset state and record it.
 
     :param env: a :class:`~sb3_skip.envs.kitchen.KitchenTaskEnv` (its time limit, if any, is ignored)
@@ -147,16 +150,23 @@ def rollout_expert(
     :param action_noise: standard deviation of the action noise
     :param style: ``None`` draws a random style from the seed
     :param max_steps: the demonstration is cut after this many steps
+    :param return_clean_actions: also return the expert's actions before the noise, shape (T, 9)
+        (the recorded, executed actions are unchanged)
     :return: the episode; ``subtasks_completed`` lists what became done, in order
     """
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise)
     recorder = EpisodeRecorder(obs, env.unwrapped.data)
+    clean = []
     for _ in range(max_steps):
         action = expert.act()
         if action is None:
             break
+        clean.append(expert.clean_action)
         obs, _, _, _, _ = env.step(action)
         recorder.add(action, obs)
-    return recorder.record("expert", seed, subtasks_attempted=subtasks)
+    record = recorder.record("expert", seed, subtasks_attempted=subtasks)
+    if return_clean_actions:
+        return record, np.asarray(clean, dtype=np.float32).reshape(-1, env.action_space.shape[0])
+    return record
