@@ -206,6 +206,21 @@ def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset, monkeypatch):
     assert checkpoint.info["resumed"] and (tmp_path / "skills.pt").is_file()
     with pytest.raises(ValueError, match="other settings"):
         SkillExtractor(_config(tmp_path, tiny_dataset, steps=40, beta=1e-2)).run()
+    with pytest.raises(ValueError, match="other settings"):
+        SkillExtractor(_config(tmp_path, tiny_dataset, steps=40, hidden=64)).run()
+    # A state saved before a setting existed resumes when the setting is at its default.
+    state_path = resumed.state_path
+    state = th.load(state_path, weights_only=False)
+    del state["key"]["hidden"]
+    th.save(state, state_path)
+    assert SkillExtractor(_config(tmp_path, tiny_dataset, steps=40)).try_resume()
+
+
+def test_the_width_of_the_skill_model_is_a_setting(tmp_path, tiny_dataset):
+    wide = SkillExtractor(_config(tmp_path, tiny_dataset, hidden=32))
+    assert wide.model_config.hidden == 32 and wide.model.decoder.net[0].out_features == 32
+    with pytest.raises(ValueError, match="--hidden"):
+        _config(tmp_path, tiny_dataset, hidden=0)
 
 
 @pytest.mark.slow

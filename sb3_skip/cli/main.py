@@ -188,6 +188,8 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         default=defaults.lr_schedule,
         help="skill-model learning rate: constant, or cosine decay to 0 at --steps",
     )
+    parser.add_argument("--beta", type=float, default=defaults.beta, help="KL weight of the skill VAE")
+    parser.add_argument("--hidden", type=_positive_int, default=defaults.hidden, help="width of the skill model's hidden layers")
     parser.add_argument("--seed", type=int, default=defaults.seed)
     parser.set_defaults(func=_run_extract)
 
@@ -213,6 +215,8 @@ def _run_extract(args: argparse.Namespace) -> int:
         classifier_steps=args.classifier_steps,
         classifier_input=args.classifier_input,
         batch_size=args.batch_size,
+        beta=args.beta,
+        hidden=args.hidden,
         lr_schedule=args.lr_schedule,
         seed=args.seed,
     )

@@ -46,6 +46,7 @@ class ExtractionConfig:
         the skills' fidelity swings between checkpoints, so where training stops picks a random
         point of the swing; the decay settles the last steps
     :param beta: KL weight
+    :param hidden: width of the skill model's hidden layers (encoder, decoder, prior)
     :param horizon: H
     :param latent_dim: size of z
     :param seed: seed of labels, sampling and initialisation
@@ -73,6 +74,7 @@ class ExtractionConfig:
     lr: float = 1e-3
     lr_schedule: str = "cosine"
     beta: float = 5e-4
+    hidden: int = 128
     horizon: int = 10
     latent_dim: int = 10
     seed: int = 0
@@ -95,6 +97,8 @@ class ExtractionConfig:
             raise ValueError(f"--temperature must be > 0, got {self.temperature}.")
         if self.expert_only and self.weighting != "none":
             raise ValueError("--expert-only trains on expert trajectories alone (the oracle): use it with --weighting none.")
+        if self.beta < 0 or self.hidden < 1:
+            raise ValueError(f"--beta must be >= 0 and --hidden >= 1, got {self.beta} and {self.hidden}.")
         if self.steps < 1 or self.batch_size < 2:
             raise ValueError("--steps must be >= 1 and the batch size >= 2.")
 

@@ -74,6 +74,7 @@ class SkillExtractor:
             decoder=config.decoder,
             kind=config.kind,
             beta=config.beta,
+            hidden=config.hidden,
         )
         self.model = build_model(self.model_config)
         self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)
@@ -225,7 +226,9 @@ class SkillExtractor:
         if not self.state_path.is_file():
             return False
         state = th.load(self.state_path, map_location="cpu", weights_only=False)
-        if state["key"] != self.config.resume_key():
+        # A setting added after the state was saved had its default value then.
+        saved = {**ExtractionConfig(dataset="", out="").resume_key(), **state["key"]}
+        if saved != self.config.resume_key():
             raise ValueError(
                 f"{self.state_path} belongs to an extraction with other settings; delete {self.config.run_dir} "
                 "or choose another --out to start afresh."
