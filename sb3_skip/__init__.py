@@ -10,9 +10,9 @@ from here, imported on first use so that ``import sb3_skip`` stays light (no tor
     from sb3_skip import PriorSAC, SkillEnv, make_kitchen_task
 """
 
-import importlib
 import os
 
+from sb3_skip.common.lazy import lazy_getattr
 from sb3_skip.envs import TASKS, register_kitchen_tasks
 
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _file:
@@ -31,13 +31,7 @@ _LAZY = {
     "PreferenceCallback": "sb3_skip.preferences",
 }
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'sb3_skip' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)
 
 
 __all__ = ["TASKS", "__version__", *_LAZY]

@@ -41,7 +41,7 @@ def test_evaluate_prints_the_table_and_writes_a_video(tmp_path, capsys):
 def test_the_algorithm_of_a_saved_model_is_inferred_or_a_wrong_one_is_named(tmp_path):
     from sb3_contrib import TQC
 
-    from sb3_skip.evaluation import infer_algo, load_agent
+    from sb3_skip.zoo.evaluation import infer_algo, load_agent
 
     TQC("MlpPolicy", "Pendulum-v1", learning_starts=0, buffer_size=100, seed=0).save(tmp_path / "agent.zip")
     assert infer_algo(tmp_path / "agent.zip") == "tqc"

@@ -141,8 +141,8 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
     config = (run / "KitchenMicrowave-v0" / "config.yml").read_text()
     assert "PreferenceRewardWrapper" in config and "PreferenceCallback" in config
     state_dir = tmp_path / "preferences" / "sac_KitchenMicrowave-v0_seed0"
+    from sb3_skip.common.atomic import torch_load
     from sb3_skip.preferences import PreferenceStore
-    from sb3_skip.preferences._io import torch_load
 
     state = torch_load(state_dir / "state.pt")
     assert len(state["labels"]["labels"]) == 8 and state["counters"]["queries_asked"] == 8

@@ -13,12 +13,12 @@ import shlex
 from collections.abc import Callable
 from pathlib import Path
 
-from sb3_skip.atomic import atomic_write_bytes
 from sb3_skip.benchmark.grid import METHODS, PROFILES, Method, Profile, RunSpec, build_grid, train_command
 from sb3_skip.benchmark.report import aggregate, check_claims, curve_rows, plot_curves, results_markdown, run_rows, write_csv
 from sb3_skip.benchmark.runner import read_run, run_grid, run_one
 from sb3_skip.benchmark.skills import prepare_skills
 from sb3_skip.benchmark.store import ResultsStore
+from sb3_skip.common.atomic import atomic_write_bytes
 
 __all__ = [
     "METHODS",

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_skip.atomic import atomic_write, atomic_write_bytes
 from sb3_skip.benchmark.grid import METHODS, Profile, RunSpec
+from sb3_skip.common.atomic import atomic_write, atomic_write_bytes
 from sb3_skip.envs.kitchen import TASKS
 
 SOLVED = 0.8

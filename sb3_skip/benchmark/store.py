@@ -13,8 +13,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from sb3_skip.atomic import atomic_write_bytes
 from sb3_skip.benchmark.grid import RunSpec, check_run_id
+from sb3_skip.common.atomic import atomic_write_bytes
 
 RESULT_FILE = "result.json"
 SPEC_FILE = "spec.json"

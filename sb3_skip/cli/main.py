@@ -389,7 +389,7 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from sb3_skip.evaluation import evaluate, load_agent, make_eval_env, skills_from_run, task_code, write_video
+    from sb3_skip.zoo.evaluation import evaluate, load_agent, make_eval_env, skills_from_run, task_code, write_video
 
     model = load_agent(args.model, args.algo)
     skill_space, skills = skills_from_run(args.model)
@@ -534,8 +534,8 @@ def _run_quickstart(args: argparse.Namespace) -> int:
 
     from rl_zoo3.utils import get_latest_run_id
 
-    from sb3_skip.evaluation import evaluate, load_agent, make_eval_env
     from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.zoo.evaluation import evaluate, load_agent, make_eval_env
     from sb3_skip.zoo.train import default_state_dir, train
 
     env_id, n = QUICKSTART["env"], args.agent_steps

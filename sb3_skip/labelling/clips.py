@@ -8,7 +8,7 @@ rendered, so a store that was replaced (ids counted from 1 again) or other rende
 serve a stale file. Files are written under a temporary name and renamed into place, so a clip
 that exists is complete; a clip that cannot be rendered leaves a ``.error`` file with the reason.
 
-Rendering follows :mod:`sb3_skip.evaluation`: MuJoCo offscreen with ``MUJOCO_GL=egl``, fast
+Rendering follows :mod:`sb3_skip.zoo.evaluation`: MuJoCo offscreen with ``MUJOCO_GL=egl``, fast
 settings (no multisampling, shadows or reflections), FrankaKitchen-v1's default camera; each frame
 is the kitchen model posed at one stored ``qpos``. A preference segment is rendered from its atomic
 observations (every env step; the 59-dim kitchen observation holds the full joint state, see

@@ -19,7 +19,7 @@ One idea per module:
 - :mod:`.sparse_reward`: the ablation's state queries, scripted teacher, store table, wrapper and callback
 """
 
-import importlib
+from sb3_skip.common.lazy import lazy_getattr
 
 #: Public names and their modules, imported on first access: the store and segments (all the
 #: labelling app needs) load without torch.
@@ -58,13 +58,7 @@ _LAZY = {
     "make_teacher": "sb3_skip.preferences.teachers",
 }
 
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'sb3_skip.preferences' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _LAZY)
 
 
 __all__ = [

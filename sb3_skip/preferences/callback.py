@@ -43,8 +43,8 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.envs.kitchen import TASKS
-from sb3_skip.preferences._io import atomic_torch_save, torch_load
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import Episode, EpisodeCollector, SegmentBuffer

@@ -21,7 +21,7 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_skip.preferences._io import atomic_torch_save, torch_load
+from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.preferences.store import LABEL_VALUES, check_label  # noqa: F401  (LABEL_VALUES: part of this module's API)
 
 #: Rows per forward pass when predicting large batches (a replay buffer).

@@ -33,7 +33,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_skip.preferences._io import torch_load
+from sb3_skip.common.atomic import torch_load
 from sb3_skip.preferences.reward_model import LearnedReward, RewardEnsemble
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-from sb3_skip.atomic import atomic_torch_save
+from sb3_skip.common.atomic import atomic_torch_save
 from sb3_skip.skills.classifier import WindowClassifier
 from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.windows import StateNormalizer

@@ -3,6 +3,7 @@
 The content goes to a temporary file in the target's folder, is flushed to disk, and the
 temporary file is renamed over the target with :func:`os.replace` (atomic on POSIX and Windows).
 Human labels, datasets' metadata, checkpoints and benchmark results are all written this way.
+:func:`torch_load` reads back the files the project writes with :func:`atomic_torch_save`.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_torch_save"]
+__all__ = ["atomic_torch_save", "atomic_write", "atomic_write_bytes", "torch_load"]
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], Any]) -> Path:
@@ -52,3 +53,10 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> Path:
     import torch as th
 
     return atomic_write(path, lambda f: th.save(obj, f))
+
+
+def torch_load(path: str | os.PathLike) -> Any:
+    """Load a file written by :func:`atomic_torch_save` (our own files: numpy arrays allowed)."""
+    import torch as th
+
+    return th.load(path, map_location="cpu", weights_only=False)
