@@ -1,4 +1,5 @@
-"""The package's shape: imports run one way (no circles), and the labelling app stays light."""
+"""The package's shape: imports run one way (no circles), feedback/ sits below preferences/, and the
+labelling app stays light and takes its stores from feedback/ (docs/design.md, section 13)."""
 
 import ast
 import subprocess
@@ -87,3 +88,29 @@ def test_the_labelling_app_imports_no_torch():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip() == "False"
+
+
+def test_feedback_imports_neither_preferences_nor_torch():
+    graph = module_imports()
+    feedback = {name: targets for name, targets in graph.items() if name.startswith("sb3_skip.feedback")}
+    assert feedback, "sb3_skip.feedback has no modules"
+    upward = {name: sorted(t for t in targets if t.startswith("sb3_skip.preferences")) for name, targets in feedback.items()}
+    assert {name: found for name, found in upward.items() if found} == {}
+    modules = ", ".join(sorted(feedback))
+    code = f"import sys, {modules}; print('torch' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == "False"
+
+
+def test_the_labelling_app_takes_its_stores_from_feedback():
+    store_classes = {"SQLiteStore", "TrajectoryLabelStore", "PreferenceStore", "StateQueryStore"}
+    found = []
+    for path in (PACKAGE / "labelling").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_skip"):
+                for alias in node.names:
+                    if alias.name in store_classes or "store" in node.module.rpartition(".")[2]:
+                        found.append((path.name, node.module, alias.name))
+    assert found, "the labelling app imports no store"
+    assert [f for f in found if not f[1].startswith("sb3_skip.feedback")] == []

@@ -9,13 +9,13 @@ import pytest
 from fastapi.testclient import TestClient
 
 from sb3_skip.feedback.labels import TrajectoryLabelStore
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Segment
 from sb3_skip.labelling.app import create_app
 from sb3_skip.labelling.auth import TOKEN_COOKIE, TOKEN_HEADER, is_loopback
 from sb3_skip.labelling.clips import ClipSettings
 from sb3_skip.labelling.export import export_labels
 from sb3_skip.labelling.worker import ClipWorker
-from sb3_skip.preferences.segments import Segment
-from sb3_skip.preferences.store import PreferenceStore
 
 TOKEN = "test-token-0123456789abcdef"
 AUTH = {TOKEN_HEADER: TOKEN}

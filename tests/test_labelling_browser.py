@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Segment
 from sb3_skip.labelling.app import create_app
 from sb3_skip.labelling.clips import ClipSettings
 from sb3_skip.labelling.server import ServerThread
 from sb3_skip.labelling.worker import ClipWorker
-from sb3_skip.preferences.segments import Segment
-from sb3_skip.preferences.store import PreferenceStore
 
 CHROMIUM = "/usr/bin/chromium"
 TASK = "KitchenMicrowaveKettle-v0"

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from sb3_skip.feedback.labels import TrajectoryLabelStore
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Segment
 from sb3_skip.labelling.clips import (
     ClipCache,
     ClipId,
@@ -18,8 +20,7 @@ from sb3_skip.labelling.clips import (
     subsample,
 )
 from sb3_skip.labelling.worker import ClipWorker, start_worker_process
-from sb3_skip.preferences.segments import Segment, kitchen_sim_state_from_obs
-from sb3_skip.preferences.store import PreferenceStore
+from sb3_skip.preferences.segments import kitchen_sim_state_from_obs
 
 SETTINGS = ClipSettings(width=32, height=24, fps=12)
 

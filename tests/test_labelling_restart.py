@@ -17,14 +17,14 @@ from fastapi.testclient import TestClient
 from sb3_skip.data.dataset import load_offline_dataset, write_dataset
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.feedback.labels import TrajectoryLabelStore
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Segment
 from sb3_skip.feedback.teachers import SourceTeacher
 from sb3_skip.labelling.app import create_app
 from sb3_skip.labelling.auth import TOKEN_HEADER
 from sb3_skip.labelling.clips import ClipSettings
 from sb3_skip.labelling.requests import choose_trajectories
 from sb3_skip.labelling.worker import ClipWorker
-from sb3_skip.preferences.segments import Segment
-from sb3_skip.preferences.store import PreferenceStore
 
 TOKEN = "restart-test-token-0123456789"
 AUTH = {TOKEN_HEADER: TOKEN}

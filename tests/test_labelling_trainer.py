@@ -14,6 +14,7 @@ from fakes import FakeSkillEnv
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
+from sb3_skip.feedback.preference_store import PreferenceStore
 from sb3_skip.labelling.app import create_app
 from sb3_skip.labelling.auth import TOKEN_HEADER
 from sb3_skip.labelling.clips import ClipSettings
@@ -21,7 +22,6 @@ from sb3_skip.labelling.server import ServerThread
 from sb3_skip.labelling.worker import start_worker_process
 from sb3_skip.preferences.callback import PreferenceCallback
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
-from sb3_skip.preferences.store import PreferenceStore
 
 NET = {"hidden": 32, "n_layers": 2}
 TOKEN = "trainer-test-token-0123456789"

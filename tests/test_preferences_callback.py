@@ -10,10 +10,10 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 
+from sb3_skip.feedback.preference_store import PreferenceStore
 from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buffer
 from sb3_skip.preferences.reward_model import RewardEnsemble
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
-from sb3_skip.preferences.store import PreferenceStore
 
 NET = {"hidden": 32, "n_layers": 2}
 

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from sb3_skip.feedback.segment import Episode
 from sb3_skip.preferences.query import disagreement_scores, entropy_scores, score_pairs, select_queries, top_pairs
 from sb3_skip.preferences.reward_model import RewardEnsemble
-from sb3_skip.preferences.segments import Episode, SegmentBuffer
+from sb3_skip.preferences.segments import SegmentBuffer
 
 
 def _episode(episode_id, length, obs_dim=4, skill_dim=2, seed=0):

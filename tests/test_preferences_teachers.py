@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from sb3_skip.preferences.segments import Segment
-from sb3_skip.preferences.store import PreferenceStore
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Segment
 from sb3_skip.preferences.teachers import (
     TEACHER_NAMES,
     HumanTeacher,

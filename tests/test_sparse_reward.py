@@ -16,8 +16,9 @@ from stable_baselines3.common.logger import configure
 from test_preferences_callback import NET
 
 from sb3_skip.common.atomic import torch_load
+from sb3_skip.feedback.state_store import StateQueryStore
 from sb3_skip.preferences.callback import PreferenceCallback, relabel_replay_buffer
-from sb3_skip.preferences.sparse_reward import SparseRewardCallback, SparseRewardWrapper, StateQueryStore
+from sb3_skip.preferences.sparse_reward import SparseRewardCallback, SparseRewardWrapper
 from sb3_skip.preferences.subtask_classifier import SubtaskClassifier, SubtaskLabels
 
 OBS = 6

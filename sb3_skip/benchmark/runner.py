@@ -57,9 +57,9 @@ def _labels_used(run_dir: Path, spec: RunSpec) -> int | None:
     if not stores:
         return None
     if METHODS[spec.method].reward == "sparse":
-        from sb3_skip.preferences.sparse_reward import StateQueryStore as Store
+        from sb3_skip.feedback.state_store import StateQueryStore as Store
     else:
-        from sb3_skip.preferences.store import PreferenceStore as Store
+        from sb3_skip.feedback.preference_store import PreferenceStore as Store
     return int(sum(Store(path).counts()["answered"] for path in stores))
 
 

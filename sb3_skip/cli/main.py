@@ -534,7 +534,7 @@ def _run_quickstart(args: argparse.Namespace) -> int:
 
     from rl_zoo3.utils import get_latest_run_id
 
-    from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.feedback.preference_store import PreferenceStore
     from sb3_skip.zoo.evaluation import evaluate, load_agent, make_eval_env
     from sb3_skip.zoo.train import default_state_dir, train
 

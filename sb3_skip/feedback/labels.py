@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_skip.database import SQLiteStore
+from sb3_skip.feedback.database import SQLiteStore
 
 #: The two trajectory labels and their numeric targets for the classifier.
 LABELS: dict[str, int] = {"noisy": 0, "structured": 1}

@@ -3,7 +3,7 @@
 A local web app (FastAPI + uvicorn) that shows what the trainers have asked for: preference queries
 (two skill segments' clips side by side, looping in sync; left / right / equal / can't tell) and
 extraction labels (one trajectory's clip; structured / noisy). Answers go straight into the SQLite
-stores the trainers read (:class:`~sb3_skip.preferences.store.PreferenceStore`,
+stores the trainers read (:class:`~sb3_skip.feedback.preference_store.PreferenceStore`,
 :class:`~sb3_skip.feedback.labels.TrajectoryLabelStore`), one transaction each, with the annotator.
 
 One idea per module:

@@ -36,6 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from sb3_skip import __version__
 from sb3_skip.feedback.labels import AlreadyLabelled, RequestNotFound, TrajectoryLabelStore
+from sb3_skip.feedback.preference_store import PreferenceStore, QueryClosed, QueryNotFound
 from sb3_skip.labelling.auth import (
     LOOPBACK_NAMES,
     TOKEN_COOKIE,
@@ -57,7 +58,6 @@ from sb3_skip.labelling.clips import (
 )
 from sb3_skip.labelling.export import render_export
 from sb3_skip.labelling.instructions import Instructions
-from sb3_skip.preferences.store import PreferenceStore, QueryClosed, QueryNotFound
 
 #: Answers to a preference query and the label each stores (segment 0 is left, segment 1 right).
 ANSWERS: dict[str, float | None] = {"left": 0.0, "right": 1.0, "equal": 0.5, "cant_tell": None}

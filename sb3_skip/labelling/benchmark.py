@@ -88,7 +88,7 @@ def bench_render(frames: int, size: int, default_frames: int = 10) -> dict[str, 
 
 
 def _segment(key: str, seed: int):
-    from sb3_skip.preferences.segments import Segment
+    from sb3_skip.feedback.segment import Segment
 
     rng = np.random.default_rng(seed)
     obs = 0.05 * rng.normal(size=(6, 59))
@@ -107,7 +107,7 @@ def _segment(key: str, seed: int):
 def bench_answers(answers: int) -> dict[str, float]:
     import httpx
 
-    from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.feedback.preference_store import PreferenceStore
 
     token = "benchmark-token-0123456789"
     with tempfile.TemporaryDirectory() as folder:

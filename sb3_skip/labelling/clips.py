@@ -28,7 +28,8 @@ from typing import Literal
 import numpy as np
 
 from sb3_skip.envs.kitchen import NQ, OBS_DIM
-from sb3_skip.preferences.segments import Segment, kitchen_sim_state_from_obs
+from sb3_skip.feedback.segment import Segment
+from sb3_skip.preferences.segments import kitchen_sim_state_from_obs
 
 #: Version of the rendering (part of every clip's digest: bump it when frames would look different).
 RENDER_VERSION = 1

@@ -26,7 +26,7 @@ DEMO_TASK = "KitchenMicrowaveKettle-v0"
 
 
 def _segment(name: str, observations: np.ndarray, start: int):
-    from sb3_skip.preferences.segments import Segment
+    from sb3_skip.feedback.segment import Segment
 
     states = observations[start : start + SEGMENT_STEPS + 1]
     boundary = states[::10]
@@ -65,7 +65,7 @@ def demo_episodes(seed: int = 0):
 def post_demo(store_path: str | os.PathLike, seed: int = 0) -> tuple[list[int], list[int]]:
     """Post the demo queries and trajectory requests; returns their ids."""
     from sb3_skip.feedback.labels import TrajectoryLabelStore
-    from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.feedback.preference_store import PreferenceStore
 
     expert, random = demo_episodes(seed)
     demo = [_segment("demo-expert", expert.observations, start) for start in range(0, len(expert) - SEGMENT_STEPS, SEGMENT_STEPS)]

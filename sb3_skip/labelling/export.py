@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_skip.feedback.labels import TrajectoryLabelStore
-from sb3_skip.preferences.store import PreferenceStore
+from sb3_skip.feedback.preference_store import PreferenceStore
 
 #: Export kinds and formats.
 KINDS = ("preferences", "trajectories")

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from sb3_skip.feedback.labels import TrajectoryLabelStore
+from sb3_skip.feedback.preference_store import PreferenceStore, pair_key
 from sb3_skip.labelling.clips import (
     SIDES,
     ClipCache,
@@ -39,7 +40,6 @@ from sb3_skip.labelling.clips import (
     subsample,
     trajectory_identity,
 )
-from sb3_skip.preferences.store import PreferenceStore, pair_key
 
 log = logging.getLogger("sb3_skip.labelling")
 

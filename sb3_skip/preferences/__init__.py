@@ -9,14 +9,16 @@ NeurIPS 2021 Datasets and Benchmarks.
 One idea per module:
 
 - :mod:`.reward_model`: the ensemble r(s, z) and its Bradley-Terry training
-- :mod:`.segments`: segments of M skill transitions from the most recent complete episodes
+- :mod:`.segments`: the query pool, segments of M skill transitions from the most recent complete episodes
 - :mod:`.query`: uniform, disagreement and entropy query selection
 - :mod:`.teachers`: the scripted teacher with B-Pref's noise models, and the human teacher
-- :mod:`.store`: the SQLite store of queries and answers shared with a labelling app
 - :mod:`.reward_wrapper`: the env wrapper that rewards the agent with the learned reward only
 - :mod:`.callback`: the SB3 callback running query sessions, training and relabelling
 - :mod:`.subtask_classifier`: the ablation's learned sparse reward, a subtask-completion classifier
-- :mod:`.sparse_reward`: the ablation's state queries, scripted teacher, store table, wrapper and callback
+- :mod:`.sparse_reward`: the ablation's state query sampling, scripted teacher, wrapper and callback
+
+The stores (queries, answers, state queries) and what they keep (:class:`Segment`, :class:`Episode`,
+:class:`StateQuery`) live in :mod:`sb3_skip.feedback`, below this package; they are exported here too.
 """
 
 from sb3_skip.common.lazy import lazy_getattr
@@ -34,20 +36,20 @@ _LAZY = {
     "RewardEnsemble": "sb3_skip.preferences.reward_model",
     "TrainResult": "sb3_skip.preferences.reward_model",
     "PreferenceRewardWrapper": "sb3_skip.preferences.reward_wrapper",
-    "Episode": "sb3_skip.preferences.segments",
+    "Episode": "sb3_skip.feedback.segment",
     "EpisodeCollector": "sb3_skip.preferences.segments",
-    "Segment": "sb3_skip.preferences.segments",
+    "Segment": "sb3_skip.feedback.segment",
     "SegmentBuffer": "sb3_skip.preferences.segments",
     "kitchen_sim_state_from_obs": "sb3_skip.preferences.segments",
     "STAGE_TEACHERS": "sb3_skip.preferences.sparse_reward",
     "ScriptedStageTeacher": "sb3_skip.preferences.sparse_reward",
     "SparseRewardCallback": "sb3_skip.preferences.sparse_reward",
     "SparseRewardWrapper": "sb3_skip.preferences.sparse_reward",
-    "StateQuery": "sb3_skip.preferences.sparse_reward",
-    "StateQueryStore": "sb3_skip.preferences.sparse_reward",
+    "StateQuery": "sb3_skip.feedback.state_store",
+    "StateQueryStore": "sb3_skip.feedback.state_store",
     "sample_state_queries": "sb3_skip.preferences.sparse_reward",
-    "PreferenceStore": "sb3_skip.preferences.store",
-    "StoredQuery": "sb3_skip.preferences.store",
+    "PreferenceStore": "sb3_skip.feedback.preference_store",
+    "StoredQuery": "sb3_skip.feedback.preference_store",
     "SubtaskClassifier": "sb3_skip.preferences.subtask_classifier",
     "SubtaskLabels": "sb3_skip.preferences.subtask_classifier",
     "TEACHER_NAMES": "sb3_skip.preferences.teachers",

@@ -45,10 +45,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.envs.kitchen import TASKS
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Episode
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
-from sb3_skip.preferences.segments import Episode, EpisodeCollector, SegmentBuffer
-from sb3_skip.preferences.store import PreferenceStore
+from sb3_skip.preferences.segments import EpisodeCollector, SegmentBuffer
 from sb3_skip.preferences.teachers import TEACHER_NAMES, PreferenceTeacher, make_teacher
 
 #: Version of the state file layout.

@@ -16,7 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from sb3_skip.preferences.segments import Segment, SegmentBuffer
+from sb3_skip.feedback.segment import Segment
+from sb3_skip.preferences.segments import SegmentBuffer
 
 #: The query selection schemes.
 SAMPLING_SCHEMES: tuple[str, ...] = ("uniform", "disagreement", "entropy")

@@ -22,7 +22,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_skip.common.atomic import atomic_torch_save, torch_load
-from sb3_skip.preferences.store import LABEL_VALUES, check_label  # noqa: F401  (LABEL_VALUES: part of this module's API)
+from sb3_skip.feedback.preference_store import LABEL_VALUES, check_label  # noqa: F401  (LABEL_VALUES: part of this module's API)
 
 #: Rows per forward pass when predicting large batches (a replay buffer).
 PREDICT_CHUNK = 65536

@@ -13,7 +13,7 @@ box), so a transition is stored in the replay buffer with the learned reward and
 ever reaches the agent; before any label the model is the randomly initialised one (the same
 weights in every process, from ``seed``). The env's own reward goes to ``info["true_reward"]``
 (evaluation and simulated teachers only), and ``info["preference_step"]`` holds what a query
-segment needs (see :class:`~sb3_skip.preferences.segments.Episode`).
+segment needs (see :class:`~sb3_skip.feedback.segment.Episode`).
 
 Keeping the model current across processes (SubprocVecEnv): the preference callback writes each new
 model atomically to ``reward_model_path`` and calls ``env_method("reload_reward_model", path)``,

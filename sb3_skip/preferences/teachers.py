@@ -48,10 +48,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_skip.envs.kitchen import SUBTASK_GOALS, SUBTASK_QPOS_INDICES, TASKS, validate_subtasks
-from sb3_skip.preferences.segments import Segment
+from sb3_skip.feedback.segment import Segment
 
 if TYPE_CHECKING:
-    from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.feedback.preference_store import PreferenceStore
 
 #: Object joint i of the simulator's qpos (9..29) is entry i + 9 of the 59-dim kitchen observation.
 KITCHEN_OBS_QPOS_OFFSET = 9

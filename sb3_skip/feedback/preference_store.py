@@ -21,8 +21,8 @@ from contextlib import closing
 from dataclasses import dataclass
 from typing import Any
 
-from sb3_skip.database import SQLiteStore
-from sb3_skip.preferences.segments import Segment
+from sb3_skip.feedback.database import SQLiteStore
+from sb3_skip.feedback.segment import Segment
 
 #: The labels a preference can have: seg0 preferred, equal, seg1 preferred.
 LABEL_VALUES: tuple[float, ...] = (0.0, 0.5, 1.0)

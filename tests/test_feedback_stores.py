@@ -1,4 +1,5 @@
-"""The preference store: queries with their segments, answers, no repeated questions, a killed writer."""
+"""The feedback stores: preference queries with their segments, answers, no repeated questions, a killed
+writer; the state queries of the sparse-reward ablation; one SQLite base under all of them."""
 
 import signal
 import sqlite3
@@ -9,8 +10,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from sb3_skip.preferences.segments import Segment, kitchen_sim_state_from_obs
-from sb3_skip.preferences.store import PreferenceStore
+from sb3_skip.feedback import SQLiteStore, TrajectoryLabelStore
+from sb3_skip.feedback.preference_store import PreferenceStore
+from sb3_skip.feedback.segment import Episode, Segment
+from sb3_skip.feedback.state_store import StateQuery, StateQueryStore
+from sb3_skip.preferences.segments import kitchen_sim_state_from_obs
 
 
 def seg(key, seed=0, full=False):
@@ -79,8 +83,8 @@ def test_queries_answers_priorities_and_no_second_asking(tmp_path):
 WRITER = textwrap.dedent("""
     import sys
     import numpy as np
-    from sb3_skip.preferences.segments import Segment
-    from sb3_skip.preferences.store import PreferenceStore
+    from sb3_skip.feedback.preference_store import PreferenceStore
+    from sb3_skip.feedback.segment import Segment
 
     store = PreferenceStore(sys.argv[1])
     rng = np.random.default_rng(0)
@@ -133,3 +137,34 @@ def test_malformed_segments_are_refused():
         Segment("a@0", "a", 0, np.zeros((5, 59)), np.zeros((5, 10)), np.zeros(5), np.zeros(58), np.zeros(6))
     with pytest.raises(ValueError, match="59 entries"):
         kitchen_sim_state_from_obs(np.zeros((3, 40)))
+
+
+def test_every_store_shares_the_sqlite_base(tmp_path):
+    for store_class in (TrajectoryLabelStore, PreferenceStore, StateQueryStore):
+        assert issubclass(store_class, SQLiteStore)
+        store = store_class(tmp_path / store_class.__name__ / "feedback.db")
+        with store._connect() as db:
+            assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_state_queries_keep_their_first_answer_and_count_with_the_preferences(tmp_path):
+    episode = Episode(
+        id="e0",
+        boundary_obs=np.arange(3 * 4, dtype=np.float32).reshape(3, 4),
+        skills=np.zeros((2, 2), dtype=np.float32),
+        true_rewards=np.zeros(2),
+        stages=np.array([0, 0, 1]),
+        qpos=np.zeros((3, 5)),
+        qvel=np.zeros((3, 5)),
+    )
+    query = StateQuery.from_episode(episode, 2)
+    assert (query.key, query.true_stage, query.qpos.shape) == ("e0#2", 1, (5,))
+    store = StateQueryStore(tmp_path / "preferences.db")
+    first = store.record_state("run", "task", query, 1, "scripted")
+    assert store.record_state("run", "task", query, 0, "scripted") == first  # asked before: kept
+    store.record_state("run", "task", StateQuery.from_episode(episode, 1), None, "scripted")
+    store.post("run", "task", seg("a@0"), seg("b@0", seed=1))
+    assert store.counts("run") == {"open": 1, "answered": 1, "skipped": 1}
+    answers = store.state_answers("run")
+    assert [(a["key"], a["stage"], a["meta"]["true_stage"]) for a in answers] == [("e0#2", 1, 1), ("e0#1", None, 0)]
+    np.testing.assert_array_equal(answers[0]["obs"], episode.boundary_obs[2])
