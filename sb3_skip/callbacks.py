@@ -1,4 +1,8 @@
-"""SB3 callbacks of the project."""
+"""SB3 callbacks of the project.
+
+Zoo configs and committed run configs name ``sb3_skip.callbacks.TaskProgressCallback``, so this
+module keeps its path at the package root.
+"""
 
 from __future__ import annotations
 

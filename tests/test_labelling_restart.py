@@ -19,7 +19,7 @@ from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.feedback.labels import TrajectoryLabelStore
 from sb3_skip.feedback.preference_store import PreferenceStore
 from sb3_skip.feedback.segment import Segment
-from sb3_skip.feedback.teachers import SourceTeacher
+from sb3_skip.feedback.trajectory_teacher import SourceTeacher
 from sb3_skip.labelling.app import create_app
 from sb3_skip.labelling.auth import TOKEN_HEADER
 from sb3_skip.labelling.clips import ClipSettings

@@ -7,7 +7,8 @@ One idea per module:
 - :mod:`.segment`: what a preference query shows, :class:`Segment` (cut from an :class:`Episode`)
 - :mod:`.preference_store`: preference queries over segment pairs and their answers
 - :mod:`.state_store`: the sparse-reward ablation's state queries and answered stages
-- :mod:`.teachers`: the simulated trajectory teacher
+- :mod:`.teacher`: the teacher protocol every teacher implements (a name, answers to a batch of queries)
+- :mod:`.trajectory_teacher`: the simulated trajectory teacher
 
 Data flows one way: this package imports neither torch nor :mod:`sb3_skip.preferences`, which
 builds on it, so the labelling app (:mod:`sb3_skip.labelling`) reads and writes every store light.
@@ -18,7 +19,8 @@ from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
 from sb3_skip.feedback.preference_store import LABEL_VALUES, PreferenceStore, StoredQuery, check_label
 from sb3_skip.feedback.segment import Episode, Segment
 from sb3_skip.feedback.state_store import StateQuery, StateQueryStore
-from sb3_skip.feedback.teachers import SourceTeacher
+from sb3_skip.feedback.teacher import Teacher
+from sb3_skip.feedback.trajectory_teacher import SourceTeacher
 
 __all__ = [
     "LABELS",
@@ -31,6 +33,7 @@ __all__ = [
     "StateQuery",
     "StateQueryStore",
     "StoredQuery",
+    "Teacher",
     "TrajectoryLabelStore",
     "check_label",
 ]

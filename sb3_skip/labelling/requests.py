@@ -19,7 +19,7 @@ def choose_trajectories(dataset: OfflineDataset, store: TrajectoryLabelStore, fr
     """Episode ids to label so that ``fraction`` of the dataset is labelled or requested.
 
     Episodes already labelled or requested count toward the share; the rest are drawn at random
-    (as :meth:`~sb3_skip.feedback.teachers.SourceTeacher.label_fraction` draws them).
+    (as :meth:`~sb3_skip.feedback.trajectory_teacher.SourceTeacher.label_fraction` draws them).
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f"The label fraction must be in (0, 1], got {fraction}.")

@@ -501,9 +501,8 @@ class PreferenceCallback(BaseCallback):
         """Select up to ``n`` queries, ask the teacher, keep the answers; returns (queries asked, new labels)."""
         queries = select_queries(self.buffer, self.reward_model, n, self.sampling, self.rng, self.pool_factor, exclude=self.asked)
         new_labels = 0
-        for query in queries:
+        for query, label in zip(queries, self.teacher.answer_batch(queries)):
             self.asked.add(pair_identity(query.seg0, query.seg1))
-            label = self.teacher.answer(query.seg0, query.seg1, priority=query.score)
             if not self.teacher.asynchronous:
                 self.store.record(
                     self.run_name,

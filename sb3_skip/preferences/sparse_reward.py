@@ -26,13 +26,14 @@ kept in the ``state_queries`` table of the run's preference store
 from __future__ import annotations
 
 import os
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from sb3_skip.feedback.state_store import StateQuery, StateQueryStore
+from sb3_skip.feedback.teacher import Teacher
 from sb3_skip.preferences.callback import PreferenceCallback
 from sb3_skip.preferences.reward_model import LearnedReward
 from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
@@ -76,14 +77,13 @@ def sample_state_queries(
     return queries
 
 
-class ScriptedStageTeacher:
+class ScriptedStageTeacher(Teacher[StateQuery, int]):
     """Answers a state query with the true number of leading subtasks completed there.
+
+    Its answers come at once (the callback's late-answer machinery stays idle) and it keeps no state.
 
     :param name: annotator name
     """
-
-    #: Answers come at once (the callback's late-answer machinery stays idle).
-    asynchronous = False
 
     def __init__(self, name: str = "scripted"):
         self.name = name
@@ -92,15 +92,9 @@ class ScriptedStageTeacher:
         """The stage at the queried state."""
         return query.true_stage
 
-    def collect(self) -> list:
-        """No late answers."""
-        return []
-
-    def state_dict(self) -> dict[str, Any]:
-        return {}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Nothing to restore."""
+    def answer_batch(self, queries: Sequence[StateQuery]) -> list[int]:
+        """:meth:`answer` each query, in order."""
+        return [self.answer(query) for query in queries]
 
 
 class SparseRewardWrapper(PreferenceRewardWrapper):
@@ -177,9 +171,8 @@ class SparseRewardCallback(PreferenceCallback):
 
     def _ask(self, n: int) -> tuple[int, int]:
         queries = sample_state_queries(self.buffer, n, self.rng, self.end_share, exclude=self.asked)
-        for query in queries:
+        for query, stage in zip(queries, self.teacher.answer_batch(queries)):
             self.asked.add(query.key)
-            stage = self.teacher.answer(query)
             self.store.record_state(self.run_name, self.task, query, stage, self.teacher.name, meta={"session": self.sessions})
             self.labels.add(query.obs, stage)
         return len(queries), len(queries)

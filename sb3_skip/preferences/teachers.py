@@ -6,7 +6,8 @@ NeurIPS 2021 Datasets and Benchmarks: the noise models of a simulated teacher (s
 Boltzmann-rational, mistake). Lee, Smith, Abbeel, "PEBBLE", ICML 2021: the framework around them.
 
 Every teacher answers ``answer(seg0, seg1)`` with 1 (segment 1 preferred), 0 (segment 0),
-0.5 (equally good) or None (skipped, or for a human: not answered yet).
+0.5 (equally good) or None (skipped, or for a human: not answered yet), and a batch of selected
+queries through ``answer_batch``, the project's teacher protocol (:mod:`sb3_skip.feedback.teacher`).
 
 The scripted teacher's rules (docs/design.md section 8), compared in this order:
 
@@ -40,7 +41,7 @@ by the rules on the weighted quantities), flip with probability ``eps_mistake``,
 from __future__ import annotations
 
 import math
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -49,6 +50,8 @@ import numpy as np
 
 from sb3_skip.envs.kitchen import SUBTASK_GOALS, SUBTASK_QPOS_INDICES, TASKS, validate_subtasks
 from sb3_skip.feedback.segment import Segment
+from sb3_skip.feedback.teacher import Teacher
+from sb3_skip.preferences.query import Query
 
 if TYPE_CHECKING:
     from sb3_skip.feedback.preference_store import PreferenceStore
@@ -91,13 +94,12 @@ class LateAnswer:
     label: float | None
 
 
-class PreferenceTeacher(ABC):
-    """Answers preference queries. ``asynchronous`` teachers answer later, through :meth:`collect`."""
+class PreferenceTeacher(Teacher[Query, float]):
+    """Answers preference queries over segment pairs (the :class:`~sb3_skip.feedback.teacher.Teacher` protocol).
 
-    #: Name recorded as the annotator of every answer.
-    name: str = "teacher"
-    #: Whether answers arrive later (True for a person); such a teacher posts its own queries.
-    asynchronous: bool = False
+    Subclasses implement :meth:`answer` for one pair; :meth:`answer_batch` asks it for each query in
+    turn. ``asynchronous`` teachers answer later, through :meth:`collect` (a list of :class:`LateAnswer`).
+    """
 
     @abstractmethod
     def answer(self, seg0: Segment, seg1: Segment, priority: float = 0.0) -> float | None:
@@ -109,16 +111,9 @@ class PreferenceTeacher(ABC):
             answer later may use it to order their work
         """
 
-    def collect(self) -> list[LateAnswer]:
-        """Answers that arrived since the last call, for queries asked earlier (none by default)."""
-        return []
-
-    def state_dict(self) -> dict[str, Any]:
-        """State to save with a resumable run."""
-        return {}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:  # noqa: B027  (a hook: nothing to restore by default)
-        """Restore :meth:`state_dict`."""
+    def answer_batch(self, queries: Sequence[Query]) -> list[float | None]:
+        """:meth:`answer` each query, in order, with its selection score as the priority."""
+        return [self.answer(query.seg0, query.seg1, priority=query.score) for query in queries]
 
 
 class ScriptedPreferenceTeacher(PreferenceTeacher):

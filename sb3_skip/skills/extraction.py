@@ -30,7 +30,7 @@ from tqdm.auto import tqdm
 from sb3_skip.data.dataset import OfflineDataset, load_offline_dataset
 from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM
 from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
-from sb3_skip.feedback.teachers import SourceTeacher
+from sb3_skip.feedback.trajectory_teacher import SourceTeacher
 from sb3_skip.skills.checkpoint import SkillCheckpoint, atomic_torch_save
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
 from sb3_skip.skills.config import ExtractionConfig

@@ -1,14 +1,17 @@
-"""Simulated teachers for skill extraction: label trajectories from their recorded source."""
+"""The simulated teacher of skill extraction: it labels trajectories from their recorded source."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from sb3_skip.data.dataset import OfflineDataset
+from sb3_skip.data.dataset import OfflineDataset, OfflineEpisode
 from sb3_skip.feedback.labels import TrajectoryLabelStore
+from sb3_skip.feedback.teacher import Teacher
 
 
-class SourceTeacher:
+class SourceTeacher(Teacher[OfflineEpisode, str]):
     """Labels a trajectory ``structured`` if it is an expert demonstration, else ``noisy``.
 
     It stands in for a person who watches each trajectory (as the paper's simulated human does).
@@ -19,6 +22,10 @@ class SourceTeacher:
     def label(self, source: str) -> str:
         """The label of a trajectory of the given source."""
         return "structured" if source == "expert" else "noisy"
+
+    def answer_batch(self, queries: Sequence[OfflineEpisode]) -> list[str]:
+        """The label of each trajectory (:meth:`label` of its recorded source)."""
+        return [self.label(episode.source) for episode in queries]
 
     def label_fraction(self, dataset: OfflineDataset, store: TrajectoryLabelStore, fraction: float, seed: int) -> list[str]:
         """Label a random ``fraction`` of the dataset's trajectories into ``store``.
@@ -38,5 +45,5 @@ class SourceTeacher:
         ids = [i for i in dataset.episode_ids if i not in existing]
         missing = max(0, wanted - sum(1 for i in dataset.episode_ids if i in existing))
         chosen = [ids[k] for k in np.random.default_rng(seed).permutation(len(ids))[:missing]]
-        store.add_many(((i, self.label(dataset.get(i).source)) for i in chosen), annotator=self.name)
+        store.add_many(zip(chosen, self.answer_batch([dataset.get(i) for i in chosen])), annotator=self.name)
         return [i for i in dataset.episode_ids if i in existing or i in set(chosen)]
