@@ -3,7 +3,7 @@
 Wang et al., "Skill Preferences" (SkiP), CoRL 2021, section 5: binary feedback on whether a
 (sub)task is solved at a state. It is the preference store (:mod:`.preference_store`) with one table
 more, ``state_queries``, so a run of the ablation keeps its answers in the same ``preferences.db``
-and a labelling app counts them with the preference queries.
+and :meth:`StateQueryStore.counts` counts them with the preference queries.
 """
 
 from __future__ import annotations

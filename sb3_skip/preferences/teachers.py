@@ -98,7 +98,8 @@ class PreferenceTeacher(Teacher[Query, float]):
     """Answers preference queries over segment pairs (the :class:`~sb3_skip.feedback.teacher.Teacher` protocol).
 
     Subclasses implement :meth:`answer` for one pair; :meth:`answer_batch` asks it for each query in
-    turn. ``asynchronous`` teachers answer later, through :meth:`collect` (a list of :class:`LateAnswer`).
+    turn. ``asynchronous`` teachers answer later, through :meth:`collect` (a list of :class:`LateAnswer`),
+    and post their own queries to the store (the callback records only the others' answers).
     """
 
     @abstractmethod
