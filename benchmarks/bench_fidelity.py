@@ -98,7 +98,7 @@ def evaluate_fidelity(skills: dict[str, str], demos: int, episodes: int, workers
 def print_fidelity(results: dict, floor: dict | None = None) -> None:
     """One table per measurement, checkpoints side by side (and the expert's noise floor of (b))."""
     names = list(results)
-    width = 15
+    width = 19  # the widest cell: a three-subtask task of (c)
     head = "".join(f"{n:>{max(width, len(n) + 2)}}" for n in names)
 
     def row(label: str, cells: list[str]) -> None:
