@@ -32,9 +32,9 @@ def window_rows(decoder: SkillDecoder, env: KitchenTaskEnv, subtask: str, demos:
     horizon = decoder.horizon
     for demo in fidelity.fresh_demonstrations(env, subtask, demos):
         errors, _ = fidelity.one_skill_errors(env, decoder, demo)
-        for i, start in enumerate(range(0, len(demo.actions) - horizon + 1, horizon)):
+        for i, start in enumerate(fidelity.full_windows(demo, horizon)):
             arm = demo.actions[start : start + horizon, :7]
-            hand = fidelity._end_effector(env, demo.qpos[start + horizon]) - fidelity._end_effector(env, demo.qpos[start])
+            hand = fidelity.end_effector(env, demo.qpos[start + horizon]) - fidelity.end_effector(env, demo.qpos[start])
             rows.append(
                 (
                     errors[i],

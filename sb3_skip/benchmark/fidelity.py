@@ -59,6 +59,23 @@ def check_seeds_unused(seeds: Sequence[int], dataset_seeds: Sequence[int]) -> No
         )
 
 
+def _completed_demonstrations(
+    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float
+) -> list[tuple[EpisodeRecord, np.ndarray]]:
+    """The first ``count`` fidelity-seed demonstrations that complete ``subtask``, each with the
+    expert's noise-free commands (see :func:`~sb3_skip.experts.rollout_expert`)."""
+    from sb3_skip.experts import rollout_expert
+
+    demos = []
+    for seed in fidelity_seeds(subtask, count):
+        demo, clean = rollout_expert(env, [subtask], seed, action_noise=action_noise, return_clean_actions=True)
+        if subtask in demo.subtasks_completed:
+            demos.append((demo, clean))
+        if len(demos) == count:
+            return demos
+    raise RuntimeError(f"The scripted expert completed {subtask} in only {len(demos)} of {4 * count} tries.")
+
+
 def fresh_demonstrations(
     env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE
 ) -> list[EpisodeRecord]:
@@ -69,16 +86,7 @@ def fresh_demonstrations(
     :param count: how many completed demonstrations to return
     :param action_noise: the dataset's action noise
     """
-    from sb3_skip.experts import rollout_expert
-
-    demos = []
-    for seed in fidelity_seeds(subtask, count):
-        demo = rollout_expert(env, [subtask], seed, action_noise=action_noise)
-        if subtask in demo.subtasks_completed:
-            demos.append(demo)
-        if len(demos) == count:
-            return demos
-    raise RuntimeError(f"The scripted expert completed {subtask} in only {len(demos)} of {4 * count} tries.")
+    return [demo for demo, _ in _completed_demonstrations(env, subtask, count, action_noise)]
 
 
 def noise_floor_errors(
@@ -90,24 +98,14 @@ def noise_floor_errors(
     from each window's recorded start the expert's actions before the noise are executed open loop
     and the end effector is compared with the demonstration's at the window's end.
     """
-    from sb3_skip.experts import rollout_expert
-
-    errors, found = [], 0
-    site = env.unwrapped.model.site("end_effector").id
-    for seed in fidelity_seeds(subtask, count):
-        demo, clean = rollout_expert(env, [subtask], seed, action_noise=action_noise, return_clean_actions=True)
-        if subtask not in demo.subtasks_completed:
-            continue
-        for start in range(0, len(demo.actions) - horizon + 1, horizon):
+    errors = []
+    for demo, clean in _completed_demonstrations(env, subtask, count, action_noise):
+        for start in full_windows(demo, horizon):
             _restore(env, demo, start)
             for action in clean[start : start + horizon]:
                 env.step(action)
-            reached = env.unwrapped.data.site_xpos[site].copy()
-            errors.append(float(np.linalg.norm(reached - _end_effector(env, demo.qpos[start + horizon]))))
-        found += 1
-        if found == count:
-            return np.asarray(errors)
-    raise RuntimeError(f"The scripted expert completed {subtask} in only {found} of {4 * count} tries.")
+            errors.append(_end_effector_error(env, demo, start + horizon))
+    return np.asarray(errors)
 
 
 def _windows(demo: EpisodeRecord, horizon: int) -> list[int]:
@@ -161,7 +159,7 @@ def posterior_replay(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRe
     return False
 
 
-def _end_effector(env: KitchenTaskEnv, qpos: np.ndarray) -> np.ndarray:
+def end_effector(env: KitchenTaskEnv, qpos: np.ndarray) -> np.ndarray:
     """World position of the end-effector site for a simulator configuration (env state is kept)."""
     kitchen = env.unwrapped
     model, data = kitchen.model, kitchen.data
@@ -174,19 +172,27 @@ def _end_effector(env: KitchenTaskEnv, qpos: np.ndarray) -> np.ndarray:
     return position
 
 
+def full_windows(demo: EpisodeRecord, horizon: int) -> range:
+    """Start steps of the demonstration's full, non-overlapping windows."""
+    return range(0, len(demo.actions) - horizon + 1, horizon)
+
+
+def _end_effector_error(env: KitchenTaskEnv, demo: EpisodeRecord, step: int) -> float:
+    """Distance (metres) of the env's end effector now from the demonstration's at ``step``."""
+    reached = env.unwrapped.data.site_xpos[env.unwrapped.model.site("end_effector").id].copy()
+    return float(np.linalg.norm(reached - end_effector(env, demo.qpos[step])))
+
+
 def one_skill_errors(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord) -> tuple[np.ndarray, np.ndarray]:
     """For each full window: end-effector and gripper-opening errors (metres) after executing its z once."""
     horizon = decoder.horizon
-    starts = list(range(0, len(demo.actions) - horizon + 1, horizon))
+    starts = list(full_windows(demo, horizon))
     zs = posterior_means(decoder, demo, starts)
     ee_errors, grip_errors = [], []
-    site = env.unwrapped.model.site("end_effector").id
     for start, z in zip(starts, zs):
         obs = _restore(env, demo, start)
         _run_skill(env, decoder, obs, z, horizon)
-        reached = env.unwrapped.data.site_xpos[site].copy()
-        wanted = _end_effector(env, demo.qpos[start + horizon])
-        ee_errors.append(float(np.linalg.norm(reached - wanted)))
+        ee_errors.append(_end_effector_error(env, demo, start + horizon))
         opening = env.qpos[list(FINGER_QPOS)].sum()
         grip_errors.append(float(abs(opening - demo.qpos[start + horizon][list(FINGER_QPOS)].sum())))
     return np.asarray(ee_errors), np.asarray(grip_errors)

@@ -559,7 +559,7 @@ def _run_quickstart(args: argparse.Namespace) -> int:
     ]
     preferences = {
         "teacher": args.teacher,
-        **({"teacher_kwargs": args.teacher_kwargs} if args.teacher_kwargs else {}),
+        "teacher_kwargs": args.teacher_kwargs,
         "label_budget": args.label_budget,
         "session_every": n // 8,
         "query_batch": max(1, args.label_budget // 7),

@@ -104,6 +104,16 @@ class StoredQuery:
     annotator: str | None = None
 
 
+def _open_filter(task: str | None, run: str | None, prefix: str = "") -> tuple[str, list[str]]:
+    """The WHERE clause (and its parameters) of the open queries, of one task and/or run if given."""
+    clauses, params = [f"{prefix}status = 'open'"], []
+    for column, value in (("task", task), ("run", run)):
+        if value is not None:
+            clauses.append(f"{prefix}{column} = ?")
+            params.append(value)
+    return " AND ".join(clauses), params
+
+
 def pair_key(seg0: Segment, seg1: Segment) -> str:
     """The identity of a query: its two segments, in order."""
     return f"{seg0.key}|{seg1.key}"
@@ -247,14 +257,8 @@ class PreferenceStore(SQLiteStore):
 
     def open_queries(self, task: str | None = None, run: str | None = None, limit: int | None = None) -> list[StoredQuery]:
         """Unanswered queries, highest priority first (what a labelling app shows next)."""
-        clauses, params = ["q.status = 'open'"], []
-        if task is not None:
-            clauses.append("q.task = ?")
-            params.append(task)
-        if run is not None:
-            clauses.append("q.run = ?")
-            params.append(run)
-        sql = f"{self._SELECT} WHERE {' AND '.join(clauses)} ORDER BY q.priority DESC, q.id"
+        where, params = _open_filter(task, run, "q.")
+        sql = f"{self._SELECT} WHERE {where} ORDER BY q.priority DESC, q.id"
         if limit is not None:
             sql += f" LIMIT {int(limit)}"
         with closing(self._connect()) as db:
@@ -328,17 +332,8 @@ class PreferenceStore(SQLiteStore):
 
     def open_query_ids(self, task: str | None = None, run: str | None = None) -> list[tuple[int, str, str, float, str]]:
         """``(id, run, task, priority, pair_key)`` of the open queries, highest priority first, without segments."""
-        clauses, params = ["status = 'open'"], []
-        if task is not None:
-            clauses.append("task = ?")
-            params.append(task)
-        if run is not None:
-            clauses.append("run = ?")
-            params.append(run)
-        sql = (
-            f"SELECT id, run, task, priority, pair_key FROM preference_queries WHERE {' AND '.join(clauses)} "
-            "ORDER BY priority DESC, id"
-        )
+        where, params = _open_filter(task, run)
+        sql = f"SELECT id, run, task, priority, pair_key FROM preference_queries WHERE {where} ORDER BY priority DESC, id"
         with closing(self._connect()) as db:
             return [(int(r[0]), r[1], r[2], float(r[3]), r[4]) for r in db.execute(sql, params)]
 
