@@ -71,6 +71,10 @@ class ControllerGains:
     :param max_rot_step: cap on the rotation step (rad / env step)
     :param null_gain: pull toward the rest posture in the Jacobian's null space
     :param limit_margin: joints this close to a limit (rad) are not pushed further
+    :param max_accel: most the joint step's norm may grow from one env step to the next (rad /
+        step^2), so motions start smoothly; ``None`` lets it jump to full speed at once
+    :param max_action: the arm's joint-velocity command is scaled down (its direction kept) so no
+        entry exceeds this; 1.0 leaves it to the env's clip, which bends the direction
     """
 
     damping: float = 0.05
@@ -80,6 +84,9 @@ class ControllerGains:
     max_rot_step: float = 0.2
     null_gain: float = 0.05
     limit_margin: float = 0.03
+    max_accel: float | None = 0.025
+    max_turn: float | None = 0.05
+    max_action: float = 0.9
 
 
 class ArmController:
@@ -107,6 +114,8 @@ class ArmController:
         self.kp = model.actuator_gainprm[:ARM_DOF, 0].copy()
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
+        self._last_step_norm = 0.0
+        self._last_step = np.zeros(ARM_DOF)
 
     @property
     def position(self) -> np.ndarray:
@@ -162,13 +171,42 @@ class ArmController:
         return self._to_action(dq, grip)
 
     def _to_action(self, dq: np.ndarray, grip: float) -> np.ndarray:
+        dq = self._smooth(dq)
         # The servo covers only part of the commanded step per env step, and holds against
         # gravity only if the target leads the joint by bias / kp.
-        command = dq / self.SERVO_EFFICIENCY + self.data.qfrc_bias[:ARM_DOF] / self.kp
+        motion = dq / self.SERVO_EFFICIENCY / (2.0 * self.dt)
+        hold = self.data.qfrc_bias[:ARM_DOF] / self.kp / (2.0 * self.dt)
+        motion *= self._motion_scale(motion, hold)
+        self._last_step = motion * self.SERVO_EFFICIENCY * 2.0 * self.dt
+        self._last_step_norm = float(np.linalg.norm(self._last_step))
         action = np.empty(9)
-        action[:ARM_DOF] = command / (2.0 * self.dt)
+        action[:ARM_DOF] = motion + hold
         action[ARM_DOF:] = grip
         return np.clip(action, -1.0, 1.0)
+
+    def _smooth(self, dq: np.ndarray) -> np.ndarray:
+        """Limit how fast the joint step grows: abrupt starts are what an imitator reproduces worst."""
+        accel = self.gains.max_accel
+        if accel is None:
+            return dq
+        turn = self.gains.max_turn
+        if turn is not None:
+            change = dq - self._last_step
+            norm = float(np.linalg.norm(change))
+            if norm > turn:
+                dq = self._last_step + change * turn / norm
+        norm = float(np.linalg.norm(dq))
+        if norm <= self._last_step_norm + accel:
+            return dq
+        return dq * (self._last_step_norm + accel) / norm
+
+    def _motion_scale(self, motion: np.ndarray, hold: np.ndarray) -> float:
+        """Largest factor <= 1 that keeps every arm entry of ``motion + hold`` within ``max_action``."""
+        limit = self.gains.max_action
+        room = np.where(motion > 0, limit - hold, -limit - hold)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratios = np.where(np.abs(motion) > 1e-9, room / motion, np.inf)
+        return float(np.clip(ratios.min(), 0.0, 1.0))
 
     def action(
         self, target_pos: np.ndarray, target_rot: np.ndarray, grip: float, max_lin_step: float | None = None

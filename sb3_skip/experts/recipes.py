@@ -172,7 +172,7 @@ def hinge_cabinet(ctx: MotionContext) -> Actions:
             door_yaw=lambda: float(ctx.joint("hinge cabinet")[1]),
             stroke=0.4,
             target_angle=1.22,
-            max_strokes=12,
+            max_strokes=20,
         )
     )
 
