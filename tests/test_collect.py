@@ -59,6 +59,7 @@ def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, 
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
     dataset = minari.load_dataset("tiny-noisy-v0")
     assert dataset.total_episodes == 4
+    assert dataset.storage.metadata["expert_max_action"] == 0.9  # the expert's smoothing is recorded
     loaded = load_offline_dataset(out)
     assert loaded.counts_by_source() == {"expert": 2, "random": 2}
     episodes = list(loaded)

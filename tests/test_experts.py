@@ -12,7 +12,7 @@ from sb3_skip.experts import (
     rollout_expert,
     sample_subtask_sequence,
 )
-from sb3_skip.experts.ik import ArmController, frame, rotation_error
+from sb3_skip.experts.ik import ArmController, ControllerGains, frame, rotation_error
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +39,30 @@ def test_controller_reaches_a_cartesian_target(env):
     for _ in range(40):
         env.step(arm.action(target, rot, grip=1.0))
     assert np.linalg.norm(arm.position - target) < 0.01
+
+
+def _arm_commands_to(env, gains: ControllerGains, steps: int = 30) -> np.ndarray:
+    env.reset(seed=0)
+    kitchen = env.unwrapped
+    arm = ArmController(kitchen.model, kitchen.data, kitchen.robot_env.dt, gains)
+    target, rot = arm.position + np.array([-0.25, 0.2, -0.1]), arm.rotation
+    commands = []
+    for _ in range(steps):
+        action = arm.action(target, rot, grip=1.0)
+        commands.append(action[:7])
+        env.step(action)
+    return np.asarray(commands)
+
+
+def test_controller_commands_are_smooth_and_unsaturated(env):
+    # A long move from rest: the default gains ramp up and keep the command's direction within
+    # 0.9; without them the first step jumps to the clip and entries saturate.
+    smooth = _arm_commands_to(env, ControllerGains())
+    abrupt = _arm_commands_to(env, ControllerGains(max_accel=None, max_action=1.0))
+    assert np.abs(smooth).max() <= 0.9 + 1e-6
+    assert np.abs(abrupt).max() >= 0.99
+    assert np.abs(smooth[0]).max() < 0.3 and np.abs(abrupt[0]).max() >= 0.99
+    assert np.abs(np.diff(smooth, axis=0)).max() < np.abs(np.diff(abrupt, axis=0)).max()
 
 
 @pytest.mark.parametrize("subtask", ["light switch", "slide cabinet", "microwave"])

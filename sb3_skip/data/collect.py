@@ -176,6 +176,7 @@ def collect_dataset(
     :return: the dataset folder
     """
     from sb3_skip.data.dataset import dataset_id_from_path, write_dataset
+    from sb3_skip.experts import ControllerGains
 
     # Fail before minutes of collection, not after.
     dataset_id_from_path(out)
@@ -188,5 +189,9 @@ def collect_dataset(
         "seed": seed,
         "demo_action_noise": DEMO_ACTION_NOISE,
         "random_episode_steps": RANDOM_EPISODE_STEPS,
+        # The expert's smoothing decides how imitable the demonstrations are (None: unsmoothed).
+        "expert_max_accel": ControllerGains.max_accel,
+        "expert_max_turn": ControllerGains.max_turn,
+        "expert_max_action": ControllerGains.max_action,
     }
     return write_dataset(records, out, overwrite=overwrite, extra_metadata=metadata)
