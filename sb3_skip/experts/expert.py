@@ -10,6 +10,7 @@ import numpy as np
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import SUBTASKS, validate_subtasks
 from sb3_skip.envs.recording import EpisodeRecorder
+from sb3_skip.experts.ik import ControllerGains
 from sb3_skip.experts.motion import ExpertStyle, MotionContext
 from sb3_skip.experts.recipes import RECIPES
 
@@ -94,6 +95,9 @@ class ScriptedExpert:
     :param style: how the demonstration moves; ``None`` draws one at random, use
         ``ExpertStyle()`` for the plain, unrandomised controller
     :param action_noise: standard deviation of Gaussian noise added to every action
+    :param gains: the arm controller's gains; ``None`` uses the defaults (smoothed, unsaturated
+        commands), ``ControllerGains(max_accel=None, max_turn=None, max_action=1.0)`` the
+        unsmoothed controller of the datasets collected before 2026-12-16
     """
 
     def __init__(
@@ -103,13 +107,14 @@ class ScriptedExpert:
         rng: np.random.Generator,
         style: ExpertStyle | None = None,
         action_noise: float = 0.0,
+        gains: ControllerGains | None = None,
     ):
         kitchen = env.unwrapped
         self.subtasks = list(validate_subtasks(subtasks))
         self.rng = rng
         self.style = ExpertStyle.sample(rng) if style is None else style
         self.action_noise = action_noise
-        self.ctx = MotionContext(kitchen.model, kitchen.data, kitchen.robot_env.dt, rng, self.style)
+        self.ctx = MotionContext(kitchen.model, kitchen.data, kitchen.robot_env.dt, rng, self.style, gains)
         self.failed: str | None = None
         self._actions = self._plan()
 
@@ -141,6 +146,7 @@ def rollout_expert(
     style: ExpertStyle | None = None,
     max_steps: int = 600,
     return_clean_actions: bool = False,
+    gains: ControllerGains | None = None,
 ) -> EpisodeRecord | tuple[EpisodeRecord, np.ndarray]:
     """Run a scripted demonstration from the env's reset state and record it.
 
@@ -152,11 +158,12 @@ def rollout_expert(
     :param max_steps: the demonstration is cut after this many steps
     :param return_clean_actions: also return the expert's actions before the noise, shape (T, 9)
         (the recorded, executed actions are unchanged)
+    :param gains: the arm controller's gains (see :class:`ScriptedExpert`)
     :return: the episode; ``subtasks_completed`` lists what became done, in order
     """
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise)
+    expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise, gains=gains)
     recorder = EpisodeRecorder(obs, env.unwrapped.data)
     clean = []
     for _ in range(max_steps):

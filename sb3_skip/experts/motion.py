@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from sb3_skip.envs.kitchen import SUBTASK_QPOS_INDICES, is_subtask_done
-from sb3_skip.experts.ik import CLOSE, OPEN, ArmController, rotation_error
+from sb3_skip.experts.ik import CLOSE, OPEN, ArmController, ControllerGains, rotation_error
 
 Target = np.ndarray | Callable[[], np.ndarray]
 Actions = Generator[np.ndarray, None, bool]
@@ -60,17 +60,26 @@ class MotionContext:
     :param dt: env step duration
     :param rng: random generator for the style's offsets and pauses
     :param style: the demonstration's style
+    :param gains: the arm controller's gains (default: :class:`~sb3_skip.experts.ik.ControllerGains`)
     """
 
     #: Free-space speed cap (m / step) before the style's scale.
     FREE_SPEED = 0.045
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, dt: float, rng: np.random.Generator, style: ExpertStyle):
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        dt: float,
+        rng: np.random.Generator,
+        style: ExpertStyle,
+        gains: ControllerGains | None = None,
+    ):
         self.model = model
         self.data = data
         self.rng = rng
         self.style = style
-        self.arm = ArmController(model, data, dt)
+        self.arm = ArmController(model, data, dt, gains)
 
     # ---- reading the scene -------------------------------------------------------------
     def site(self, name: str) -> np.ndarray:
