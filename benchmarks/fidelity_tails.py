@@ -6,7 +6,8 @@ For fresh demonstrations of each subtask (the fidelity benchmark's, ``sb3_skip.b
 every full window's one-skill end-effector error is set beside the window's features: how far the
 demonstration's hand moved in it, the largest step-to-step change of an arm command, the share of
 saturated arm commands (|a| > 0.95) and where in the demonstration the window lies. Printed: the mean
-feature in the 90th-percentile tail of the error and in the rest, and the error by distance moved.
+feature in the 90th-percentile tail of the error and in the rest, the error by distance moved, and
+per subtask the first window's error (from the kitchen's reset state) against the other windows'.
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ def main() -> None:
     th.set_num_threads(1)
     decoder = SkillDecoder(SkillCheckpoint.load(args.skills or default_skills_path()))
     env = KitchenTaskEnv(SUBTASKS)
-    data = np.asarray([row for s in args.subtasks for row in window_rows(decoder, env, s, args.demos)])
+    per_subtask = {s: np.asarray(window_rows(decoder, env, s, args.demos)) for s in args.subtasks}
+    data = np.concatenate(list(per_subtask.values()))
     error, moved = data[:, 0], data[:, 1]
     print(f"{len(error)} windows; error median {100 * np.median(error):.2f} cm, 90th {100 * np.quantile(error, 0.9):.2f} cm")
     tail = error > np.quantile(error, 0.9)
@@ -74,6 +76,14 @@ def main() -> None:
                 f"hand travel {low}-{high} cm: {m.sum()} windows, error median {100 * np.median(error[m]):.2f} cm, "
                 f"90th {100 * np.quantile(error[m], 0.9):.2f} cm"
             )
+    print("first window (from the reset state) against the others, cm:")
+    for subtask, rows in per_subtask.items():
+        first = rows[:, 4] == 0.0
+        rest = rows[~first, 0]
+        print(
+            f"  {subtask:<14} first window median {100 * np.median(rows[first, 0]):5.2f}   "
+            f"others median {100 * np.median(rest):.2f}, 90th {100 * np.quantile(rest, 0.9):.2f}"
+        )
 
 
 if __name__ == "__main__":
