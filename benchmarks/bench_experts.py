@@ -32,7 +32,7 @@ _ENV = None
 
 
 #: The controller before 2026-12-16: full speed at once, commands clipped entry by entry.
-UNSMOOTHED = ControllerGains(max_accel=None, max_turn=None, max_action=1.0)
+UNSMOOTHED = ControllerGains(max_accel=None, max_turn=None, max_action=None)
 
 
 def run(job: tuple[str, int, float, bool]) -> dict:

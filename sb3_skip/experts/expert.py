@@ -96,7 +96,7 @@ class ScriptedExpert:
         ``ExpertStyle()`` for the plain, unrandomised controller
     :param action_noise: standard deviation of Gaussian noise added to every action
     :param gains: the arm controller's gains; ``None`` uses the defaults (smoothed, unsaturated
-        commands), ``ControllerGains(max_accel=None, max_turn=None, max_action=1.0)`` the
+        commands), ``ControllerGains(max_accel=None, max_turn=None, max_action=None)`` the
         unsmoothed controller of the datasets collected before 2026-12-16
     """
 

@@ -74,7 +74,7 @@ class ControllerGains:
     :param max_accel: most the joint step's norm may grow from one env step to the next (rad /
         step^2), so motions start smoothly; ``None`` lets it jump to full speed at once
     :param max_action: the arm's joint-velocity command is scaled down (its direction kept) so no
-        entry exceeds this; 1.0 leaves it to the env's clip, which bends the direction
+        entry exceeds this; ``None`` leaves it to the clip entry by entry, which bends the direction
     """
 
     damping: float = 0.05
@@ -86,7 +86,7 @@ class ControllerGains:
     limit_margin: float = 0.03
     max_accel: float | None = 0.025
     max_turn: float | None = 0.05
-    max_action: float = 0.9
+    max_action: float | None = 0.9
 
 
 class ArmController:
@@ -203,6 +203,8 @@ class ArmController:
     def _motion_scale(self, motion: np.ndarray, hold: np.ndarray) -> float:
         """Largest factor <= 1 that keeps every arm entry of ``motion + hold`` within ``max_action``."""
         limit = self.gains.max_action
+        if limit is None:
+            return 1.0
         room = np.where(motion > 0, limit - hold, -limit - hold)
         with np.errstate(divide="ignore", invalid="ignore"):
             ratios = np.where(np.abs(motion) > 1e-9, room / motion, np.inf)
