@@ -4,7 +4,9 @@ FrankaKitchen-v1 takes normalised joint velocities: the servo target becomes the
 joint position plus ``clip(2 a) * dt``. The position servos reach only part of a commanded step
 within one env step and sag under gravity, so :class:`ArmController` solves damped least squares
 for a Cartesian twist, drops joints that would cross their limits, and compensates servo lag and
-gravity before converting the joint step into an action.
+gravity before converting the joint step into an action. The step is smoothed (it grows and
+changes by a bounded amount per env step) and scaled as a whole to stay unsaturated, because the
+demonstrations are there to be imitated by skills.
 """
 
 from __future__ import annotations
@@ -73,6 +75,8 @@ class ControllerGains:
     :param limit_margin: joints this close to a limit (rad) are not pushed further
     :param max_accel: most the joint step's norm may grow from one env step to the next (rad /
         step^2), so motions start smoothly; ``None`` lets it jump to full speed at once
+    :param max_turn: most the joint step (a vector) may change from one env step to the next (rad /
+        step^2): it bounds turning and braking too (from full speed, about 0.08 rad, two steps)
     :param max_action: the arm's joint-velocity command is scaled down (its direction kept) so no
         entry exceeds this; ``None`` leaves it to the clip entry by entry, which bends the direction
     """
@@ -185,20 +189,18 @@ class ArmController:
         return np.clip(action, -1.0, 1.0)
 
     def _smooth(self, dq: np.ndarray) -> np.ndarray:
-        """Limit how fast the joint step grows: abrupt starts are what an imitator reproduces worst."""
-        accel = self.gains.max_accel
-        if accel is None:
-            return dq
-        turn = self.gains.max_turn
+        """Limit how much the joint step changes and grows: abrupt commands are what an imitator
+        reproduces worst (the skill-fidelity benchmark's tail)."""
+        turn, accel = self.gains.max_turn, self.gains.max_accel
         if turn is not None:
             change = dq - self._last_step
             norm = float(np.linalg.norm(change))
             if norm > turn:
                 dq = self._last_step + change * turn / norm
         norm = float(np.linalg.norm(dq))
-        if norm <= self._last_step_norm + accel:
-            return dq
-        return dq * (self._last_step_norm + accel) / norm
+        if accel is not None and norm > self._last_step_norm + accel:
+            dq = dq * (self._last_step_norm + accel) / norm
+        return dq
 
     def _motion_scale(self, motion: np.ndarray, hold: np.ndarray) -> float:
         """Largest factor <= 1 that keeps every arm entry of ``motion + hold`` within ``max_action``."""
