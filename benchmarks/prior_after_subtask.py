@@ -1,0 +1,67 @@
+"""Which subtasks does the learned prior do next, from where a demonstration of one subtask ends?
+
+Usage: python benchmarks/prior_after_subtask.py [--skills SKILLS.pt] [--after microwave] [--episodes 30] [--steps 100]
+
+For each episode, a fresh scripted demonstration of ``--after`` (action noise 0.05, seeds 5000 + i)
+is run to its end (the arm let go and backed off); from that state, skills sampled from the learned
+prior run for ``--steps`` env steps (no RL). Printed: how many episodes did each other subtask. A
+task's second subtask can only be learned if exploration from there meets it (task mk: the kettle
+after the microwave).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections import Counter
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch as th  # noqa: E402
+
+from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv, subtasks_done  # noqa: E402
+from sb3_skip.experts import rollout_expert  # noqa: E402
+from sb3_skip.skills import SkillCheckpoint  # noqa: E402
+from sb3_skip.skills.defaults import default_skills_path  # noqa: E402
+from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
+
+
+def subtasks_after(decoder: SkillDecoder, env: KitchenTaskEnv, after: str, seed: int, steps: int) -> set[str]:
+    """The subtasks that prior-sampled skills complete from the end of a demonstration of ``after``."""
+    demo = rollout_expert(env, [after], seed, action_noise=0.05)
+    if after not in demo.subtasks_completed:
+        raise RuntimeError(f"The demonstration of {after!r} with seed {seed} failed; pick other seeds.")
+    obs, _ = env.reset(seed=seed, options={"qpos": demo.qpos[-1], "qvel": demo.qvel[-1]})
+    already = set(subtasks_done(env.unwrapped.data.qpos))
+    rng = np.random.default_rng(seed)
+    done: set[str] = set()
+    for _ in range(steps // decoder.horizon):
+        decoder.start(decoder.sample_prior(obs, rng, False))
+        for k in range(decoder.horizon):
+            obs, *_ = env.step(decoder.action(obs, k))
+        done |= set(subtasks_done(env.unwrapped.data.qpos)) - already
+    return done
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--skills", default=None, help="skill checkpoint (default: the embedded one)")
+    parser.add_argument("--after", default="microwave", choices=SUBTASKS)
+    parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--steps", type=int, default=100, help="env steps of prior skills per episode")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    decoder = SkillDecoder(SkillCheckpoint.load(args.skills or default_skills_path()))
+    env = KitchenTaskEnv(SUBTASKS)
+    counts: Counter[str] = Counter()
+    for i in range(args.episodes):
+        counts.update(subtasks_after(decoder, env, args.after, 5000 + i, args.steps))
+    print(f"{args.episodes} episodes of {args.steps} prior steps from the end of a {args.after} demonstration:")
+    for subtask in SUBTASKS:
+        if subtask != args.after:
+            print(f"  {subtask:<14} {counts[subtask]:>3} episodes")
+
+
+if __name__ == "__main__":
+    main()
