@@ -26,13 +26,9 @@ import numpy as np  # noqa: E402
 
 from sb3_skip.data.collect import DEMO_STEPS_PER_SUBTASK  # noqa: E402
 from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
-from sb3_skip.experts import ControllerGains, rollout_expert, sample_subtask_sequence  # noqa: E402
+from sb3_skip.experts import UNSMOOTHED_GAINS, rollout_expert, sample_subtask_sequence  # noqa: E402
 
 _ENV = None
-
-
-#: The controller before 2026-12-16: full speed at once, commands clipped entry by entry.
-UNSMOOTHED = ControllerGains(max_accel=None, max_turn=None, max_action=None)
 
 
 def run(job: tuple[str, int, float, bool]) -> dict:
@@ -51,7 +47,7 @@ def run(job: tuple[str, int, float, bool]) -> dict:
         action_noise=noise,
         max_steps=DEMO_STEPS_PER_SUBTASK * len(subtasks),
         return_clean_actions=True,
-        gains=UNSMOOTHED if unsmoothed else None,
+        gains=UNSMOOTHED_GAINS if unsmoothed else None,
     )
     arm = clean[:, :7]
     # The step at which the last subtask became done (the demonstration goes on to let go and back off).

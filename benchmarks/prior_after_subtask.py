@@ -17,14 +17,13 @@ from collections import Counter
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
-from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv, subtasks_done  # noqa: E402
+from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.experts import rollout_expert  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
 from sb3_skip.skills.defaults import default_skills_path  # noqa: E402
-from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
+from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills  # noqa: E402
 
 
 def subtasks_after(decoder: SkillDecoder, env: KitchenTaskEnv, after: str, seed: int, steps: int) -> set[str]:
@@ -32,16 +31,8 @@ def subtasks_after(decoder: SkillDecoder, env: KitchenTaskEnv, after: str, seed:
     demo = rollout_expert(env, [after], seed, action_noise=0.05)
     if after not in demo.subtasks_completed:
         raise RuntimeError(f"The demonstration of {after!r} with seed {seed} failed; pick other seeds.")
-    obs, _ = env.reset(seed=seed, options={"qpos": demo.qpos[-1], "qvel": demo.qvel[-1]})
-    already = set(subtasks_done(env.unwrapped.data.qpos))
-    rng = np.random.default_rng(seed)
-    done: set[str] = set()
-    for _ in range(steps // decoder.horizon):
-        decoder.start(decoder.sample_prior(obs, rng, False))
-        for k in range(decoder.horizon):
-            obs, *_ = env.step(decoder.action(obs, k))
-        done |= set(subtasks_done(env.unwrapped.data.qpos)) - already
-    return done
+    end = {"qpos": demo.qpos[-1], "qvel": demo.qvel[-1]}
+    return set(rollout_prior_skills(env, decoder, seed, max_steps=steps, reset_options=end).subtasks_completed)
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ from sb3_skip.experts import (
     rollout_expert,
     sample_subtask_sequence,
 )
-from sb3_skip.experts.ik import ArmController, ControllerGains, frame, rotation_error
+from sb3_skip.experts.ik import UNSMOOTHED_GAINS, ArmController, ControllerGains, frame, rotation_error
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_controller_commands_are_smooth_and_unsaturated(env):
     # A long move from rest: the default gains ramp up and keep the command's direction within
     # 0.9; without them the first step jumps to the clip and entries saturate.
     smooth = _arm_commands_to(env, ControllerGains())
-    abrupt = _arm_commands_to(env, ControllerGains(max_accel=None, max_turn=None, max_action=None))
+    abrupt = _arm_commands_to(env, UNSMOOTHED_GAINS)
     assert np.abs(smooth).max() <= 0.9 + 1e-6
     assert np.abs(abrupt).max() >= 0.99
     assert np.abs(smooth[0]).max() < 0.3 and np.abs(abrupt[0]).max() >= 0.99

@@ -8,7 +8,7 @@ from sb3_skip.experts.expert import (
     rollout_expert,
     sample_subtask_sequence,
 )
-from sb3_skip.experts.ik import ArmController, ControllerGains
+from sb3_skip.experts.ik import UNSMOOTHED_GAINS, ArmController, ControllerGains
 from sb3_skip.experts.motion import ExpertStyle, MotionContext
 from sb3_skip.experts.recipes import RECIPES
 
@@ -18,6 +18,7 @@ __all__ = [
     "RECIPES",
     "ArmController",
     "ControllerGains",
+    "UNSMOOTHED_GAINS",
     "ExpertStyle",
     "MotionContext",
     "ScriptedExpert",

@@ -96,8 +96,8 @@ class ScriptedExpert:
         ``ExpertStyle()`` for the plain, unrandomised controller
     :param action_noise: standard deviation of Gaussian noise added to every action
     :param gains: the arm controller's gains; ``None`` uses the defaults (smoothed, unsaturated
-        commands), ``ControllerGains(max_accel=None, max_turn=None, max_action=None)`` the
-        unsmoothed controller of the datasets collected before 2026-12-16
+        commands), :data:`~sb3_skip.experts.ik.UNSMOOTHED_GAINS` the unsmoothed controller of the
+        datasets collected before 2026-12-16
     """
 
     def __init__(

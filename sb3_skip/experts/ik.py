@@ -93,6 +93,10 @@ class ControllerGains:
     max_action: float | None = 0.9
 
 
+#: The controller of the datasets collected before 2026-12-16: full speed at once, entry-wise clip.
+UNSMOOTHED_GAINS = ControllerGains(max_accel=None, max_turn=None, max_action=None)
+
+
 class ArmController:
     """Turns an end-effector pose target into a FrankaKitchen-v1 action.
 
@@ -118,8 +122,7 @@ class ArmController:
         self.kp = model.actuator_gainprm[:ARM_DOF, 0].copy()
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
-        self._last_step_norm = 0.0
-        self._last_step = np.zeros(ARM_DOF)
+        self._last_step = np.zeros(ARM_DOF)  # the joint step last commanded, after smoothing and scaling
 
     @property
     def position(self) -> np.ndarray:
@@ -182,7 +185,6 @@ class ArmController:
         hold = self.data.qfrc_bias[:ARM_DOF] / self.kp / (2.0 * self.dt)
         motion *= self._motion_scale(motion, hold)
         self._last_step = motion * self.SERVO_EFFICIENCY * 2.0 * self.dt
-        self._last_step_norm = float(np.linalg.norm(self._last_step))
         action = np.empty(9)
         action[:ARM_DOF] = motion + hold
         action[ARM_DOF:] = grip
@@ -197,9 +199,9 @@ class ArmController:
             norm = float(np.linalg.norm(change))
             if norm > turn:
                 dq = self._last_step + change * turn / norm
-        norm = float(np.linalg.norm(dq))
-        if accel is not None and norm > self._last_step_norm + accel:
-            dq = dq * (self._last_step_norm + accel) / norm
+        norm, allowed = float(np.linalg.norm(dq)), float(np.linalg.norm(self._last_step))
+        if accel is not None and norm > allowed + accel:
+            dq = dq * (allowed + accel) / norm
         return dq
 
     def _motion_scale(self, motion: np.ndarray, hold: np.ndarray) -> float:

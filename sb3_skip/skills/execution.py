@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -120,7 +121,12 @@ class PriorRolloutResult:
 
 
 def rollout_prior_skills(
-    env: gym.Env, decoder: SkillDecoder, seed: int, max_steps: int = 280, deterministic: bool = False
+    env: gym.Env,
+    decoder: SkillDecoder,
+    seed: int,
+    max_steps: int = 280,
+    deterministic: bool = False,
+    reset_options: dict[str, Any] | None = None,
 ) -> PriorRolloutResult:
     """One episode of skills drawn from the learned prior, each executed for H steps (no RL).
 
@@ -131,9 +137,11 @@ def rollout_prior_skills(
     :param seed: seeds the reset and the skill samples
     :param max_steps: episode length in env steps
     :param deterministic: use the prior's mean instead of samples
+    :param reset_options: passed to ``env.reset``, e.g. ``{"qpos": ..., "qvel": ...}`` to start
+        from a recorded state (subtasks already done there are not counted)
     """
     rng = np.random.default_rng(seed)
-    obs, _ = env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed, options=reset_options)
     data = env.unwrapped.data
     start = data.qpos.copy()
     done_at_start = set(subtasks_done(start))
