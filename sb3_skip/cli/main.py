@@ -134,7 +134,7 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         "resumes when started again with the same settings.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    from sb3_skip.skills.config import CLASSIFIER_INPUTS, LR_SCHEDULES, SAMPLINGS, WEIGHTINGS, ExtractionConfig
+    from sb3_skip.skills.config import CLASSIFIER_INPUTS, DECODER_STATES, LR_SCHEDULES, SAMPLINGS, WEIGHTINGS, ExtractionConfig
 
     defaults = ExtractionConfig(dataset="", out="")
     parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
@@ -173,6 +173,12 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         help="skills: skill VAE + prior; flat: single-step behaviour prior (baseline)",
     )
     parser.add_argument("--decoder", choices=("closed_loop", "open_loop"), default=defaults.decoder)
+    parser.add_argument(
+        "--decoder-state",
+        choices=DECODER_STATES,
+        default=defaults.decoder_state,
+        help="what the closed-loop decoder sees: joint positions (no velocities), or the full observation",
+    )
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
     parser.add_argument(
@@ -211,6 +217,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         expert_dataset=args.expert_dataset,
         kind=args.kind,
         decoder=args.decoder,
+        decoder_state=args.decoder_state,
         steps=args.steps,
         classifier_steps=args.classifier_steps,
         classifier_input=args.classifier_input,

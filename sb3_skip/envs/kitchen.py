@@ -61,6 +61,9 @@ SUBTASK_GOALS: dict[str, np.ndarray] = {name: np.asarray(OBS_ELEMENT_GOALS[name]
 COMPLETION_THRESHOLD: float = float(BONUS_THRESH)
 #: Size of the flat observation: robot qpos (9), robot qvel (9), object qpos (21), object qvel (20).
 OBS_DIM = 59
+#: Observation entries that are joint positions (robot 0-8, objects 18-38): the observation without
+#: its velocities, the same content as D4RL's kitchen state that SPiRL and SkiP decoded from.
+POSITION_OBS_INDICES: tuple[int, ...] = (*range(0, 9), *range(18, 39))
 #: Size of the action: 7 joint velocities and 2 finger velocities, in [-1, 1].
 ACTION_DIM = 9
 #: Simulator sizes.

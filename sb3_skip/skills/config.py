@@ -13,6 +13,8 @@ SAMPLINGS = ("weighted", "uniform")
 CLASSIFIER_INPUTS = ("actions", "window")
 #: Skill-model learning-rate schedules: constant, or cosine decay from ``lr`` to 0 over ``steps``.
 LR_SCHEDULES = ("constant", "cosine")
+#: What the closed-loop decoder sees of the state: the joint positions, or the whole observation.
+DECODER_STATES = ("positions", "full")
 
 
 @dataclass
@@ -36,6 +38,9 @@ class ExtractionConfig:
     :param expert_dataset: another dataset (e.g. ``D4RL/kitchen/mixed-v2``) added as expert part
     :param kind: ``skills`` or ``flat`` (single-step behaviour prior)
     :param decoder: ``closed_loop`` or ``open_loop``
+    :param decoder_state: what the closed-loop decoder sees of the state: ``positions`` (robot and
+        object joint positions, without the velocities; see :mod:`sb3_skip.skills.model` for why)
+        or ``full`` (the whole observation, the default before 2026-12-16)
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
     :param classifier_input: what the classifier sees of a window: ``actions`` or ``window`` (states
@@ -67,6 +72,7 @@ class ExtractionConfig:
     expert_dataset: str | None = None
     kind: str = "skills"
     decoder: str = "closed_loop"
+    decoder_state: str = "positions"
     steps: int = 25_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"
@@ -89,6 +95,8 @@ class ExtractionConfig:
             raise ValueError(f"--sampling must be one of {SAMPLINGS}, got {self.sampling!r}.")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ValueError(f"--lr-schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}.")
+        if self.decoder_state not in DECODER_STATES:
+            raise ValueError(f"--decoder-state must be one of {DECODER_STATES}, got {self.decoder_state!r}.")
         if self.classifier_input not in CLASSIFIER_INPUTS:
             raise ValueError(f"--classifier-input must be one of {CLASSIFIER_INPUTS}, got {self.classifier_input!r}.")
         if self.teacher not in ("simulated", "store"):

@@ -77,6 +77,8 @@ class SkillDecoder:
         self._std = np.asarray(norm.std, dtype=np.float32)
         self._clip = np.float32(norm.clip)
         self._net = None if self.open_loop else NumpyMLP(self.model.decoder.net)
+        index = checkpoint.config.decoder_state
+        self._state_index = None if index is None else np.asarray(index, dtype=np.int64)
 
     def _state(self, obs: np.ndarray) -> th.Tensor:
         return self.checkpoint.normalizer(th.as_tensor(obs, dtype=th.float32).reshape(1, -1))
@@ -100,6 +102,8 @@ class SkillDecoder:
         if self._planned is not None:
             return self._planned[step]
         state = np.clip((np.asarray(obs, dtype=np.float32) - self._mean) / self._std, -self._clip, self._clip)
+        if self._state_index is not None:
+            state = state[self._state_index]
         return np.tanh(self._net(np.concatenate([state, self._z_np])))
 
 

@@ -28,7 +28,7 @@ from stable_baselines3.common.logger import configure
 from tqdm.auto import tqdm
 
 from sb3_skip.data.dataset import OfflineDataset, load_offline_dataset
-from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM
+from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM, POSITION_OBS_INDICES
 from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
 from sb3_skip.feedback.trajectory_teacher import SourceTeacher
 from sb3_skip.skills.checkpoint import SkillCheckpoint, atomic_torch_save
@@ -72,6 +72,9 @@ class SkillExtractor:
             horizon=config.horizon,
             latent_dim=config.latent_dim,
             decoder=config.decoder,
+            decoder_state=POSITION_OBS_INDICES
+            if config.decoder_state == "positions" and config.decoder == "closed_loop" and config.kind == "skills"
+            else None,
             kind=config.kind,
             beta=config.beta,
             hidden=config.hidden,

@@ -51,6 +51,8 @@ class SkillModelConfig:
     :param decoder: ``"closed_loop"`` (SkiP) or ``"open_loop"`` (SPiRL's original)
     :param kind: ``"skills"`` (skill VAE + prior) or ``"flat"`` (single-step behaviour prior)
     :param beta: weight of KL(q || N(0, I)), both terms averaged over their dimensions
+    :param decoder_state: indices of the state entries the closed-loop decoder sees (``None``: all);
+        the kitchen's default skills decode from joint positions only (module docstring: why)
     """
 
     obs_dim: int
@@ -61,10 +63,24 @@ class SkillModelConfig:
     decoder: str = "closed_loop"
     kind: str = "skills"
     beta: float = 5e-4
+    decoder_state: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.decoder not in ("closed_loop", "open_loop"):
             raise ValueError(f"decoder must be 'closed_loop' or 'open_loop', got {self.decoder!r}.")
+        if self.decoder_state is not None:
+            self.decoder_state = tuple(int(i) for i in self.decoder_state)
+            if not self.decoder_state or min(self.decoder_state) < 0 or max(self.decoder_state) >= self.obs_dim:
+                raise ValueError(
+                    f"decoder_state must be a non-empty list of state indices in [0, {self.obs_dim}), got {self.decoder_state}."
+                )
+            if self.decoder != "closed_loop":
+                raise ValueError("decoder_state selects the closed-loop decoder's inputs; the open-loop decoder sees no state.")
+
+    @property
+    def decoder_obs_dim(self) -> int:
+        """How many state entries the closed-loop decoder sees."""
+        return self.obs_dim if self.decoder_state is None else len(self.decoder_state)
         if self.kind not in ("skills", "flat"):
             raise ValueError(f"kind must be 'skills' or 'flat', got {self.kind!r}.")
 
@@ -108,20 +124,30 @@ class SkillPosterior(nn.Module):
 
 
 class ClosedLoopDecoder(nn.Module):
-    """p(a_t | s_t, z): the same skill z decoded with the current state at every step."""
+    """p(a_t | s_t, z): the same skill z decoded with the current state at every step.
+
+    It sees the entries ``config.decoder_state`` of the state (all when ``None``).
+    """
 
     def __init__(self, config: SkillModelConfig):
         super().__init__()
-        self.net = mlp(config.obs_dim + config.latent_dim, config.action_dim, config.hidden, 5)
+        self.net = mlp(config.decoder_obs_dim + config.latent_dim, config.action_dim, config.hidden, 5)
+        index = None if config.decoder_state is None else th.as_tensor(config.decoder_state, dtype=th.long)
+        # Not persistent: it is rebuilt from the config, and state dicts stay loadable either way.
+        self.register_buffer("state_index", index, persistent=False)
+
+    def decoder_input(self, states: th.Tensor) -> th.Tensor:
+        """The state entries the decoder sees, for states of any leading shape."""
+        return states if self.state_index is None else states.index_select(-1, self.state_index)
 
     def forward(self, states: th.Tensor, z: th.Tensor, actions: th.Tensor | None = None) -> th.Tensor:
         """Action means (before tanh) for states (B, H, obs) and skills (B, latent)."""
         z = z[:, None].expand(-1, states.shape[1], -1)
-        return self.net(th.cat([states, z], dim=-1))
+        return self.net(th.cat([self.decoder_input(states), z], dim=-1))
 
     def act(self, state: th.Tensor, z: th.Tensor) -> th.Tensor:
         """One executed action, tanh of the mean, for states (B, obs)."""
-        return th.tanh(self.net(th.cat([state, z], dim=-1)))
+        return th.tanh(self.net(th.cat([self.decoder_input(state), z], dim=-1)))
 
 
 class OpenLoopDecoder(nn.Module):
