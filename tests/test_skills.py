@@ -6,6 +6,7 @@ import torch as th
 from gymnasium import spaces
 
 from sb3_skip.data.dataset import write_dataset
+from sb3_skip.envs.kitchen import POSITION_OBS_INDICES
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.skills import (
     ExtractionConfig,
@@ -168,6 +169,7 @@ def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
         window = th.randn(2, 11, 59), th.rand(2, 10, 9)
         th.testing.assert_close(loaded.classifier(*window), checkpoint.classifier(*window))
     assert loaded.classifier.inputs == checkpoint.classifier.inputs == "actions"
+    assert loaded.config.decoder_state == POSITION_OBS_INDICES  # the default: joint positions only
     assert (tmp_path / "skills.pt.run" / "logs" / "progress.csv").is_file()
     assert loaded.latent_scale is not None and loaded.latent_scale.shape == (10,)
 
@@ -333,6 +335,42 @@ def test_the_numpy_decoder_matches_torch():
         with th.no_grad():
             expected = decoder.model.decoder.act(decoder._state(obs), th.as_tensor(z)[None])[0].numpy()
         np.testing.assert_allclose(decoder.action(obs, 0), expected, atol=1e-5)
+
+
+def test_a_positions_decoder_does_not_see_the_velocities():
+    """With ``decoder_state`` the decoder acts on those entries alone: velocities changed, the same
+    action; a joint position changed, another. Torch and the numpy path of SkillDecoder agree."""
+    from sb3_skip.skills.execution import SkillDecoder
+    from sb3_skip.skills.windows import StateNormalizer
+
+    th.manual_seed(0)
+    config = SkillModelConfig(obs_dim=59, action_dim=9, hidden=32, decoder_state=POSITION_OBS_INDICES)
+    model = SkillModel(config).eval()
+    assert model.decoder.net[0].in_features == 30 + 10
+    normalizer = StateNormalizer(mean=np.zeros(59), std=np.ones(59))
+    decoder = SkillDecoder(SkillCheckpoint(config=config, model=model, normalizer=normalizer))
+    rng = np.random.default_rng(0)
+    obs, z = rng.normal(size=59).astype(np.float32), rng.normal(size=10).astype(np.float32)
+    moving = obs.copy()
+    moving[9:18] += 1.0  # robot joint velocities
+    moving[39:59] -= 1.0  # object joint velocities
+    displaced = obs.copy()
+    displaced[3] += 1.0  # a robot joint position
+    decoder.start(z)
+    np.testing.assert_array_equal(decoder.action(obs, 0), decoder.action(moving, 0))
+    assert np.abs(decoder.action(obs, 0) - decoder.action(displaced, 0)).max() > 1e-3
+    with th.no_grad():
+        expected = model.decoder.act(th.as_tensor(displaced)[None], th.as_tensor(z)[None])[0].numpy()
+    np.testing.assert_allclose(decoder.action(displaced, 0), expected, atol=1e-5)
+
+
+def test_bad_decoder_states_are_refused():
+    with pytest.raises(ValueError, match=r"state indices in \[0, 59\)"):
+        SkillModelConfig(obs_dim=59, action_dim=9, decoder_state=(0, 59))
+    with pytest.raises(ValueError, match="open-loop decoder sees no state"):
+        SkillModelConfig(obs_dim=59, action_dim=9, decoder="open_loop", decoder_state=(0, 1))
+    with pytest.raises(ValueError, match="--decoder-state"):
+        ExtractionConfig(dataset="d", out="o", decoder_state="velocities")
 
 
 @pytest.mark.slow

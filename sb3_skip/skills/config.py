@@ -73,7 +73,7 @@ class ExtractionConfig:
     kind: str = "skills"
     decoder: str = "closed_loop"
     decoder_state: str = "positions"
-    steps: int = 25_000
+    steps: int = 40_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"
     batch_size: int = 128

@@ -22,6 +22,16 @@ executed difference of 0.02): saturated entries would dominate the loss for diff
 execution cannot see. The squared error of the executed action weighs every entry by what it
 does in the env.
 
+The kitchen's closed-loop decoder sees the joint positions only (``decoder_state``; D4RL's kitchen
+state, which SPiRL and SkiP decoded from, has no velocities either). FrankaKitchen-v1's observation
+holds the joint velocities, and its servo makes them track the last command: the velocity predicts
+the next action almost exactly (the smoothed expert changes a command by at most 0.05 a step), so a
+decoder that sees it learns to continue the current motion and barely reads z. Trained on the
+recorded states that looks accurate; executed, the decoder's own motion is what it continues, and
+from the kitchen's rest state, where every subtask starts alike, it drifts into the motion of the
+common first subtasks (the copycat problem of behaviour cloning from history). Measured on the
+hinge cabinet's first skill: executed-action error 0.0046 on the recorded states, 0.16 executed.
+
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
 change the gradient. LayerNorm is per sample and behaves the same in training and execution.
