@@ -2,7 +2,7 @@
 - - - algo
     - sac
   - - conf_file
-    - /work/main/runs/quickstart-pos/.sb3_skip/sac_KitchenMicrowave-v0.yml
+    - runs/quickstart-pos/.sb3_skip/sac_KitchenMicrowave-v0.yml
   - - device
     - auto
   - - env
@@ -20,7 +20,7 @@
   - - hyperparams
     - learning_starts: 2000
   - - log_folder
-    - /work/main/runs/quickstart-pos
+    - runs/quickstart-pos
   - - log_interval
     - -1
   - - max_total_trials

@@ -22,13 +22,13 @@
           n_members: 3
           pool_factor: 10
           query_batch: 64
-          reward_model_path: /work/main/runs/quickstart-pos/preferences/sac_KitchenMicrowave-v0_seed0/reward_model.pt
+          reward_model_path: runs/quickstart-pos/preferences/sac_KitchenMicrowave-v0_seed0/reward_model.pt
           reward_seed: 0
           sampling: disagreement
           seed: 0
           segment_length: 5
           session_every: 1000
-          state_dir: /work/main/runs/quickstart-pos/preferences/sac_KitchenMicrowave-v0_seed0
+          state_dir: runs/quickstart-pos/preferences/sac_KitchenMicrowave-v0_seed0
           subtasks:
           - microwave
           target_accuracy: 0.97
@@ -43,7 +43,7 @@
           hidden: 256
           n_layers: 3
           n_members: 3
-          reward_model_path: /work/main/runs/quickstart-pos/preferences/sac_KitchenMicrowave-v0_seed0/reward_model.pt
+          reward_model_path: runs/quickstart-pos/preferences/sac_KitchenMicrowave-v0_seed0/reward_model.pt
           seed: 0
   - - gamma
     - 0.99
