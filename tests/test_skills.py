@@ -6,8 +6,8 @@ import torch as th
 from gymnasium import spaces
 
 from sb3_skip.data.dataset import write_dataset
-from sb3_skip.envs.kitchen import POSITION_OBS_INDICES
 from sb3_skip.envs.episode import EpisodeRecord
+from sb3_skip.envs.kitchen import POSITION_OBS_INDICES
 from sb3_skip.skills import (
     ExtractionConfig,
     SkillCheckpoint,
