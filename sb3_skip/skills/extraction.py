@@ -199,7 +199,7 @@ class SkillExtractor:
         loss.backward()
         self.optimizer.step()
         logged = {name: float((weights * value.detach()).sum() / weights.sum().clamp_min(1e-8)) for name, value in terms.items()}
-        logged.update(loss=float(loss), mean_weight=float(weights.mean()), lr=self.optimizer.param_groups[0]["lr"])
+        logged.update(loss=float(loss.detach()), mean_weight=float(weights.mean()), lr=self.optimizer.param_groups[0]["lr"])
         return logged
 
     # ---- resumable state ---------------------------------------------------------------------------
