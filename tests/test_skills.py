@@ -365,6 +365,8 @@ def test_a_positions_decoder_does_not_see_the_velocities():
 
 
 def test_bad_decoder_states_are_refused():
+    with pytest.raises(ValueError, match="kind must be"):
+        SkillModelConfig(obs_dim=59, action_dim=9, kind="skill")
     with pytest.raises(ValueError, match=r"state indices in \[0, 59\)"):
         SkillModelConfig(obs_dim=59, action_dim=9, decoder_state=(0, 59))
     with pytest.raises(ValueError, match="open-loop decoder sees no state"):

@@ -78,6 +78,8 @@ class SkillModelConfig:
     def __post_init__(self) -> None:
         if self.decoder not in ("closed_loop", "open_loop"):
             raise ValueError(f"decoder must be 'closed_loop' or 'open_loop', got {self.decoder!r}.")
+        if self.kind not in ("skills", "flat"):
+            raise ValueError(f"kind must be 'skills' or 'flat', got {self.kind!r}.")
         if self.decoder_state is not None:
             self.decoder_state = tuple(int(i) for i in self.decoder_state)
             if not self.decoder_state or min(self.decoder_state) < 0 or max(self.decoder_state) >= self.obs_dim:
@@ -91,8 +93,6 @@ class SkillModelConfig:
     def decoder_obs_dim(self) -> int:
         """How many state entries the closed-loop decoder sees."""
         return self.obs_dim if self.decoder_state is None else len(self.decoder_state)
-        if self.kind not in ("skills", "flat"):
-            raise ValueError(f"kind must be 'skills' or 'flat', got {self.kind!r}.")
 
     def to_dict(self) -> dict:
         return asdict(self)
