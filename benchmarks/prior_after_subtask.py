@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/prior_after_subtask.py [--skills SKILLS.pt] [--after microwave] [--episodes 30] [--steps 100]
 
-For each episode, a fresh scripted demonstration of ``--after`` (action noise 0.05, seeds 5000 + i)
+For each episode, a fresh scripted demonstration of ``--after`` (the dataset's action noise, seeds 5000 + i)
 is run to its end (the arm let go and backed off); from that state, skills sampled from the learned
 prior run for ``--steps`` env steps (no RL). Printed: how many episodes did each other subtask. A
 task's second subtask can only be learned if exploration from there meets it (task mk: the kettle
@@ -19,6 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch as th  # noqa: E402
 
+from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.experts import rollout_expert  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
@@ -28,7 +29,7 @@ from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills  # noqa
 
 def subtasks_after(decoder: SkillDecoder, env: KitchenTaskEnv, after: str, seed: int, steps: int) -> set[str]:
     """The subtasks that prior-sampled skills complete from the end of a demonstration of ``after``."""
-    demo = rollout_expert(env, [after], seed, action_noise=0.05)
+    demo = rollout_expert(env, [after], seed, action_noise=DEMO_ACTION_NOISE)
     if after not in demo.subtasks_completed:
         raise RuntimeError(f"The demonstration of {after!r} with seed {seed} failed; pick other seeds.")
     end = {"qpos": demo.qpos[-1], "qvel": demo.qvel[-1]}

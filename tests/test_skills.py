@@ -364,7 +364,7 @@ def test_a_positions_decoder_does_not_see_the_velocities():
     np.testing.assert_allclose(decoder.action(displaced, 0), expected, atol=1e-5)
 
 
-def test_bad_decoder_states_are_refused():
+def test_bad_model_settings_and_decoder_states_are_refused():
     with pytest.raises(ValueError, match="kind must be"):
         SkillModelConfig(obs_dim=59, action_dim=9, kind="skill")
     with pytest.raises(ValueError, match=r"state indices in \[0, 59\)"):

@@ -47,6 +47,14 @@ def _check_dataset(dataset: OfflineDataset) -> None:
             )
 
 
+def _decoder_state(config: ExtractionConfig) -> tuple[int, ...] | None:
+    """The state indices the closed-loop decoder sees; ``None`` (all) for ``full``, and for models
+    without a closed-loop decoder, where ``--decoder-state`` has nothing to select."""
+    if config.decoder_state == "positions" and config.decoder == "closed_loop" and config.kind == "skills":
+        return POSITION_OBS_INDICES
+    return None
+
+
 class SkillExtractor:
     """Runs one extraction: labels, classifier, weighted skill model, checkpoint.
 
@@ -72,9 +80,7 @@ class SkillExtractor:
             horizon=config.horizon,
             latent_dim=config.latent_dim,
             decoder=config.decoder,
-            decoder_state=POSITION_OBS_INDICES
-            if config.decoder_state == "positions" and config.decoder == "closed_loop" and config.kind == "skills"
-            else None,
+            decoder_state=_decoder_state(config),
             kind=config.kind,
             beta=config.beta,
             hidden=config.hidden,
