@@ -125,13 +125,13 @@ def test_atomic_preferences_label_50_step_segments_and_the_buffer_holds_the_lear
     buffer = model.replay_buffer
     rows = buffer.pos
     assert rows == 300
-    learned = callback.reward_model.predict(buffer.observations[:rows, 0], buffer.actions[:rows, 0])
+    learned = callback.reward_model.transition_rewards(buffer.observations[:rows, 0], buffer.actions[:rows, 0])
     np.testing.assert_allclose(buffer.rewards[:rows, 0], learned, rtol=1e-5, atol=1e-6)
     # The last stored transitions were rewarded by the env wrapper itself with the current model.
     obs, _ = env.reset(seed=1)
     action = env.action_space.sample()
     _, reward, _, _, info = env.step(action)
-    assert reward == pytest.approx(float(callback.reward_model.predict(obs, action)), rel=1e-5)
+    assert reward == pytest.approx(float(callback.reward_model.transition_rewards(obs, action)), rel=1e-5)
     assert "true_reward" in info and info["preference_step"]["qpos_before"].shape == (30,)
     from sb3_skip.preferences import PreferenceStore
 

@@ -66,7 +66,7 @@ def _buffer_matches_model(model, reward_model):
     buffer = model.replay_buffer
     rows = buffer.buffer_size if buffer.full else buffer.pos
     np.testing.assert_allclose(
-        buffer.rewards[:rows], reward_model.predict(buffer.observations[:rows], buffer.actions[:rows]), atol=1e-5
+        buffer.rewards[:rows], reward_model.transition_rewards(buffer.observations[:rows], buffer.actions[:rows]), atol=1e-5
     )
 
 

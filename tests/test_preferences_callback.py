@@ -59,7 +59,7 @@ def _callback(state_dir, **kwargs):
 def _buffer_predictions(model, reward_model):
     buffer = model.replay_buffer
     rows = buffer.buffer_size if buffer.full else buffer.pos
-    return buffer.rewards[:rows], reward_model.predict(buffer.observations[:rows], buffer.actions[:rows])
+    return buffer.rewards[:rows], reward_model.transition_rewards(buffer.observations[:rows], buffer.actions[:rows])
 
 
 @pytest.mark.slow
@@ -106,7 +106,7 @@ def test_a_relabel_changes_every_valid_row_wrapped_part_included():
     assert full.full and full.pos == 2 and full.rewards.shape == (5, 2)
     assert relabel_replay_buffer(full, model, action_space, chunk_rows=2) == 10
     assert (full.rewards != -99.0).all()
-    np.testing.assert_allclose(full.rewards, model.predict(full.observations, full.actions), atol=1e-6)
+    np.testing.assert_allclose(full.rewards, model.transition_rewards(full.observations, full.actions), atol=1e-6)
     partial = ReplayBuffer(10, obs_space, action_space, n_envs=2)
     for _ in range(3):
         partial.add(

@@ -93,6 +93,20 @@ def test_the_same_seed_gives_the_same_networks_and_leaves_the_global_rng_alone()
     assert not np.allclose(a.predict(x, z), c.predict(x, z))
 
 
+def test_the_rl_reward_is_the_mean_plus_the_offset_never_above_0_by_default_and_the_offset_is_saved(tmp_path):
+    x, z = np.random.default_rng(0).normal(size=(50, OBS)) * 3, np.ones((50, SKILL))
+    model = RewardEnsemble(OBS, SKILL, seed=1)
+    rewards = model.transition_rewards(x, z)
+    np.testing.assert_allclose(rewards, model.predict(x, z) - 1.0, atol=1e-6)
+    assert (rewards <= 0).all() and (model.predict(x, z) > -1).all()  # tanh members: mean - 1 in (-2, 0]
+    shifted = RewardEnsemble(OBS, SKILL, seed=1, reward_offset=0.0)
+    np.testing.assert_allclose(shifted.transition_rewards(x, z), model.predict(x, z), atol=1e-6)
+    shifted.save(tmp_path / "m.pt")
+    assert RewardEnsemble.load(tmp_path / "m.pt").reward_offset == 0.0
+    with pytest.raises(ValueError, match="reward_offset must be a finite number"):
+        RewardEnsemble(OBS, SKILL, reward_offset=float("nan"))
+
+
 def test_save_and_load_round_trip_atomically(tmp_path):
     model = RewardEnsemble(OBS, SKILL, hidden=16, seed=4)
     model.version = 5

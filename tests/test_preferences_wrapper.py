@@ -28,7 +28,9 @@ def test_the_agent_gets_the_learned_reward_and_the_true_reward_only_goes_to_info
         action = np.full(10, 1.5 if t == 0 else 0.5, dtype=np.float32)  # out of the box at first: clipped
         before = obs
         obs, reward, terminated, truncated, info = env.step(action)
-        assert reward == pytest.approx(float(initial.predict(before, np.clip(action, -1, 1))), abs=1e-6)
+        # The RL reward is the ensemble mean minus 1 (the default reward_offset): never above 0.
+        assert reward == pytest.approx(float(initial.predict(before, np.clip(action, -1, 1))) - 1.0, abs=1e-6)
+        assert reward <= 0.0
         true_rewards.append(info["true_reward"])
         step = info["preference_step"]
         np.testing.assert_array_equal(step["obs"], before)
@@ -80,7 +82,7 @@ def test_every_subprocess_env_uses_the_newest_model(tmp_path):
             nonlocal obs
             before = obs
             obs, rewards, _, _ = venv.step(actions)
-            np.testing.assert_allclose(rewards, model.predict(before, actions), atol=1e-6)
+            np.testing.assert_allclose(rewards, model.predict(before, actions) - 1.0, atol=1e-6)
 
         check(RewardEnsemble(59, 10, seed=0))  # no file yet: the seeded initial model in both processes
         assert venv.get_attr("reward_model_version") == [0, 0]

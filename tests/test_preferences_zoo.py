@@ -38,8 +38,15 @@ def test_the_resolved_entry_adds_the_reward_wrapper_after_the_skill_env_and_the_
     assert (
         wrapper["reward_model_path"] == callback["reward_model_path"] == str((tmp_path / "prefs" / "reward_model.pt").resolve())
     )
-    for key, wrapper_key in (("reward_seed", "seed"), ("hidden", "hidden"), ("n_layers", "n_layers"), ("n_members", "n_members")):
+    for key, wrapper_key in (
+        ("reward_seed", "seed"),
+        ("hidden", "hidden"),
+        ("n_layers", "n_layers"),
+        ("n_members", "n_members"),
+        ("reward_offset", "reward_offset"),
+    ):
         assert callback[key] == wrapper[wrapper_key]
+    assert wrapper["reward_offset"] == -1.0  # the packaged default: terminating at success pays
     from sb3_skip.preferences import PreferenceCallback
 
     PreferenceCallback(**callback)  # the zoo builds it from exactly these arguments

@@ -142,6 +142,8 @@ class PreferenceCallback(BaseCallback):
     :param n_layers: reward network hidden layers
     :param learning_rate: reward model learning rate
     :param reward_seed: seed of the initial reward model (as the wrapper's ``seed``)
+    :param reward_offset: added to the ensemble mean in the RL reward and the relabelled buffer
+        (as the wrapper's; :mod:`sb3_skip.preferences.reward_model` says why it is -1)
     :param seed: seed of the query draws, the teacher's noise and the reward model's shuffles
     :param min_episodes: complete episodes needed before a session can run (else it waits)
     :param teacher_kwargs: extra settings of a scripted teacher (e.g. ``{"eps_mistake": 0.2}``)
@@ -188,6 +190,7 @@ class PreferenceCallback(BaseCallback):
         n_layers: int = 3,
         learning_rate: float = 3e-4,
         reward_seed: int = 0,
+        reward_offset: float = -1.0,
         seed: int = 0,
         min_episodes: int = 2,
         teacher_kwargs: dict[str, Any] | None = None,
@@ -254,6 +257,7 @@ class PreferenceCallback(BaseCallback):
             "learning_rate": float(learning_rate),
             "seed": int(reward_seed),
         }
+        self.reward_offset = float(reward_offset)
         self.seed, self.min_episodes = int(seed), int(min_episodes)
         self.teacher_kwargs = dict(teacher_kwargs or {})
         # Counters (saved in the state file).
@@ -322,7 +326,9 @@ class PreferenceCallback(BaseCallback):
 
     def _build_learner(self) -> None:
         """The reward model and its training set (:attr:`reward_model`, :attr:`labels`)."""
-        self.reward_model: LearnedReward = RewardEnsemble(self.obs_dim, self.skill_dim, **self.model_kwargs, device="cpu")
+        self.reward_model: LearnedReward = RewardEnsemble(
+            self.obs_dim, self.skill_dim, **self.model_kwargs, device="cpu", reward_offset=self.reward_offset
+        )
         self.labels = PreferenceLabels(self.obs_dim, self.skill_dim, self.segment_length)
 
     def _build_teacher(self) -> PreferenceTeacher:
@@ -569,6 +575,7 @@ class PreferenceCallback(BaseCallback):
             "skill_dim": self.skill_dim,
             "subtasks": list(self.subtasks),
             **{k: v for k, v in self.model_kwargs.items() if k != "learning_rate"},
+            "reward_offset": self.reward_offset,
         }
 
     def save_state(self) -> None:

@@ -4,10 +4,23 @@ Wang et al., "Skill Preferences" (SkiP), CoRL 2021, eq. 2-3: preferences over st
 segments; Lee, Smith, Abbeel, "PEBBLE", ICML 2021: the ensemble, its training schedule (up to a
 maximum number of epochs, stopping once the training accuracy exceeds 97%) and ensemble-based query
 selection; Lee et al., "B-Pref", NeurIPS 2021 Datasets and Benchmarks: "equal" answers as a 0.5
-target. The RL reward is the ensemble mean.
+target. The RL reward is the ensemble mean, shifted by ``reward_offset`` (below).
 
 ``P[seg1 > seg0] = exp(sum_t r(s1_t, z1_t)) / (exp(sum_t r(s0_t, z0_t)) + exp(sum_t r(s1_t, z1_t)))``,
 trained with the cross-entropy to the teacher's label ``y`` (1: seg1 preferred, 0: seg0, 0.5: equal).
+
+Why the RL reward is shifted: both segments of a query have M transitions, so preferences fix r only
+up to a constant per step, and a constant is harmless while episodes end only at the time limit
+(SAC bootstraps through truncation). The kitchen episode also *terminates*, when the task is done,
+and then the constant decides whether finishing pays: with rewards above 0, an agent that has done
+all subtasks but the last earns more by never doing it. Measured on mk (the final reward model of
+the 300k run in ``benchmarks/results/learning/2026-12-16-k-mk-decoder-positions``, over its 1,711
+labelled segments): idle transitions after the microwave earned +0.43 on average (90th percentile
++0.99) and the kettle's completion +0.97, after which the episode ends, so the kettle never paid.
+The default offset, -1, the upper bound of the members' tanh, makes every RL reward <= 0: reaching a
+terminal state is then worth at least as much as staying anywhere, which is what the teacher says of
+a completed task. For an env whose episodes terminate on failure (a fall), 0 or a positive offset
+is the right choice instead.
 """
 
 from __future__ import annotations
@@ -301,7 +314,9 @@ class RewardEnsemble(LearnedReward):
 
     :param obs_dim: size of a state
     :param skill_dim: size of a skill
-    :param n_members: ensemble size; this and the further arguments as :class:`LearnedReward`'s
+    :param n_members: ensemble size; this and the further arguments but the last as :class:`LearnedReward`'s
+    :param reward_offset: added to the ensemble mean in the RL reward (:meth:`transition_rewards`);
+        the default -1 makes it <= 0, so that terminating at success pays (module docstring)
     """
 
     shape_keys = ("obs_dim", "skill_dim", *LearnedReward.shape_keys)
@@ -316,9 +331,13 @@ class RewardEnsemble(LearnedReward):
         learning_rate: float = 3e-4,
         seed: int = 0,
         device: str | th.device = "cpu",
+        reward_offset: float = -1.0,
     ):
         self._check_positive(obs_dim=obs_dim, skill_dim=skill_dim)
+        if not np.isfinite(reward_offset):
+            raise ValueError(f"reward_offset must be a finite number, got {reward_offset}.")
         self.obs_dim, self.skill_dim = int(obs_dim), int(skill_dim)
+        self.reward_offset = float(reward_offset)
         super().__init__(n_members, hidden, n_layers, learning_rate, seed, device)
 
     def _member(self) -> nn.Module:
@@ -326,11 +345,14 @@ class RewardEnsemble(LearnedReward):
 
     @property
     def config(self) -> dict[str, Any]:
-        return {"obs_dim": self.obs_dim, "skill_dim": self.skill_dim, **super().config}
+        return {"obs_dim": self.obs_dim, "skill_dim": self.skill_dim, **super().config, "reward_offset": self.reward_offset}
 
     def transition_rewards(self, obs: Any, skills: Any, next_obs: Any = None) -> np.ndarray:
-        """r(s, z) of the state before the skill and the skill (the next state is not used)."""
-        return self.predict(obs, skills)
+        """The RL reward: :meth:`predict` of the state before the skill and the skill, plus ``reward_offset``.
+
+        The next state is not used.
+        """
+        return self.predict(obs, skills) + np.float32(self.reward_offset)
 
     # ------------------------------------------------------------------ predictions
 
@@ -353,7 +375,7 @@ class RewardEnsemble(LearnedReward):
         return th.stack([member(x).squeeze(-1) for member in self.members])
 
     def predict(self, obs: Any, skills: Any) -> np.ndarray:
-        """The RL reward, the ensemble mean of r(s, z), for a batch ``(*batch, dim)`` -> ``(*batch)``.
+        """The ensemble mean of r(s, z) (what the preferences sum over), for a batch ``(*batch, dim)`` -> ``(*batch)``.
 
         A single state and skill give a 0-d array.
         """

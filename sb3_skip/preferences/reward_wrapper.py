@@ -9,7 +9,8 @@ The wrapper sits on the skill env, or directly on the atomic kitchen env for the
 and a segment's simulator states (one per env step) are all a labelling app needs. Each skill step
 is rewarded with the reward model's ensemble
 mean of r(s, z) for the state BEFORE the skill and the skill (the action, clipped to the action
-box), so a transition is stored in the replay buffer with the learned reward and no true reward
+box), plus ``reward_offset`` (-1 by default, so that terminating at success pays:
+:mod:`sb3_skip.preferences.reward_model`), so a transition is stored in the replay buffer with the learned reward and no true reward
 ever reaches the agent; before any label the model is the randomly initialised one (the same
 weights in every process, from ``seed``). The env's own reward goes to ``info["true_reward"]``
 (evaluation and simulated teachers only), and ``info["preference_step"]`` holds what a query
@@ -48,6 +49,7 @@ class PreferenceRewardWrapper(gym.Wrapper):
     :param hidden: hidden width
     :param n_layers: hidden layers
     :param record_segments: put ``info["preference_step"]`` (segment data) in every step's info
+    :param reward_offset: added to the ensemble mean (must match the callback's ``reward_offset``)
     """
 
     def __init__(
@@ -59,8 +61,10 @@ class PreferenceRewardWrapper(gym.Wrapper):
         hidden: int = 256,
         n_layers: int = 3,
         record_segments: bool = True,
+        reward_offset: float = -1.0,
     ):
         super().__init__(env)
+        self.reward_offset = float(reward_offset)
         obs_space, action_space = env.observation_space, env.action_space
         if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
             raise ValueError(f"PreferenceRewardWrapper needs a flat Box observation space, got {obs_space}.")
@@ -82,7 +86,7 @@ class PreferenceRewardWrapper(gym.Wrapper):
 
     def _build_model(self, obs_dim: int, skill_dim: int, **kwargs: Any) -> LearnedReward:
         """The initial learned reward (a subclass rewards with another model, e.g. the sparse ablation's)."""
-        return RewardEnsemble(obs_dim, skill_dim, **kwargs)
+        return RewardEnsemble(obs_dim, skill_dim, reward_offset=self.reward_offset, **kwargs)
 
     @property
     def reward_model_version(self) -> int:

@@ -140,6 +140,7 @@ class SparseRewardCallback(PreferenceCallback):
         "segment_length",
         "pool_factor",
         "teacher_kwargs",
+        "reward_offset",
         "answer_poll_every",
         "min_answers",
         "answer_wait_timeout",
@@ -178,7 +179,8 @@ class SparseRewardCallback(PreferenceCallback):
         return len(queries), len(queries)
 
     def _settings(self) -> dict[str, Any]:
-        return {**super()._settings(), "reward": "sparse", "end_share": self.end_share}
+        settings = {k: v for k, v in super()._settings().items() if k != "reward_offset"}  # not a preference reward
+        return {**settings, "reward": "sparse", "end_share": self.end_share}
 
     def true_reward_correlation(self) -> dict[str, float]:
         """Diagnostics only: :meth:`PreferenceCallback.true_reward_correlation` and ``true_stage_accuracy``,

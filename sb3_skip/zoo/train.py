@@ -190,6 +190,8 @@ def add_preferences(
     wrapper = {"reward_model_path": reward_model_path, **{new: settings[old] for old, new in _WRAPPER_KEYS.items()}}
     if reward == "sparse":
         wrapper["n_subtasks"] = len(subtasks)
+    else:
+        wrapper["reward_offset"] = settings["reward_offset"]
     entry["env_wrapper"] = [*_items(entry.get("env_wrapper")), {kind.wrapper: wrapper}]
     callback = {
         "teacher": settings.pop("teacher", "scripted"),

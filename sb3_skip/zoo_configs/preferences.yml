@@ -26,6 +26,8 @@ default:
   n_layers: 3
   learning_rate: !!float 3e-4
   reward_seed: 0            # the initial (unlabelled) reward model, identical in every env process
+  reward_offset: -1.0       # RL reward = ensemble mean - 1 <= 0, so that terminating at success pays
+                            # (preferences fix r only up to a constant; sb3_skip/preferences/reward_model.py)
   min_episodes: 2           # a session waits until this many complete episodes are in the pool
   # A teacher that answers later (human, through the labelling app): training never waits for it,
   # except, if min_answers > 0, once at the first session (at most answer_wait_timeout seconds).
