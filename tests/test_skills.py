@@ -216,6 +216,10 @@ def test_an_interrupted_extraction_resumes(tmp_path, tiny_dataset, monkeypatch):
     del state["key"]["hidden"]
     th.save(state, state_path)
     assert SkillExtractor(_config(tmp_path, tiny_dataset, steps=40)).try_resume()
+    # A damaged state file is refused with what to do, not a traceback from inside torch.
+    state_path.write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="not a readable extraction state.*delete"):
+        SkillExtractor(_config(tmp_path, tiny_dataset, steps=40)).try_resume()
 
 
 def test_the_width_of_the_skill_model_is_a_setting(tmp_path, tiny_dataset):

@@ -47,10 +47,11 @@ from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.envs.kitchen import TASKS
 from sb3_skip.feedback.preference_store import PreferenceStore
 from sb3_skip.feedback.segment import Episode
+from sb3_skip.feedback.teacher import Teacher
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import EpisodeCollector, SegmentBuffer
-from sb3_skip.preferences.teachers import TEACHER_NAMES, PreferenceTeacher, make_teacher
+from sb3_skip.preferences.teachers import TEACHER_NAMES, make_teacher
 
 #: Version of the state file layout.
 STATE_FORMAT = 1
@@ -331,7 +332,8 @@ class PreferenceCallback(BaseCallback):
         )
         self.labels = PreferenceLabels(self.obs_dim, self.skill_dim, self.segment_length)
 
-    def _build_teacher(self) -> PreferenceTeacher:
+    def _build_teacher(self) -> Teacher[Any, Any]:
+        """The teacher that answers this callback's queries (a subclass asks another kind of query)."""
         return make_teacher(
             self.teacher_name,
             self.subtasks,

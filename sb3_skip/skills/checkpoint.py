@@ -15,7 +15,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-from sb3_skip.common.atomic import atomic_torch_save
+from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.skills.classifier import WindowClassifier
 from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.windows import StateNormalizer
@@ -88,7 +88,7 @@ class SkillCheckpoint:
         if not path.is_file():
             raise FileNotFoundError(f"No skill checkpoint at {path}; run `sb3-skip extract` to make one.")
         try:
-            payload = th.load(path, map_location="cpu", weights_only=False)
+            payload = torch_load(path)
         except Exception as error:  # a truncated or foreign file
             raise ValueError(f"{path} is not a readable skill checkpoint ({error}).") from error
         if not isinstance(payload, dict) or payload.get("format") != "sb3_skip.skills":

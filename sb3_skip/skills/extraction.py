@@ -27,11 +27,12 @@ import torch as th
 from stable_baselines3.common.logger import configure
 from tqdm.auto import tqdm
 
+from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.data.dataset import OfflineDataset, load_offline_dataset
 from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM, POSITION_OBS_INDICES
 from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
 from sb3_skip.feedback.trajectory_teacher import SourceTeacher
-from sb3_skip.skills.checkpoint import SkillCheckpoint, atomic_torch_save
+from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
 from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.skills.model import SkillModelConfig, build_model
@@ -234,7 +235,12 @@ class SkillExtractor:
         """Continue from a saved training state of the same settings; True if one was found."""
         if not self.state_path.is_file():
             return False
-        state = th.load(self.state_path, map_location="cpu", weights_only=False)
+        try:
+            state = torch_load(self.state_path)
+        except Exception as error:  # a foreign or damaged file (the state itself is written atomically)
+            raise ValueError(
+                f"{self.state_path} is not a readable extraction state ({error}); delete {self.config.run_dir} to start over."
+            ) from error
         # A setting added after the state was saved had its default value then.
         saved = {**ExtractionConfig(dataset="", out="").resume_key(), **state["key"]}
         if saved != self.config.resume_key():
