@@ -103,6 +103,12 @@ def test_the_rl_reward_is_the_mean_plus_the_offset_never_above_0_by_default_and_
     np.testing.assert_allclose(shifted.transition_rewards(x, z), model.predict(x, z), atol=1e-6)
     shifted.save(tmp_path / "m.pt")
     assert RewardEnsemble.load(tmp_path / "m.pt").reward_offset == 0.0
+    model.save(tmp_path / "default.pt")
+    assert RewardEnsemble.load(tmp_path / "default.pt").reward_offset == -1.0
+    state = th.load(tmp_path / "default.pt", weights_only=False)
+    del state["config"]["reward_offset"]  # a file from before the offset: it was used without one
+    th.save(state, tmp_path / "old.pt")
+    assert RewardEnsemble.load(tmp_path / "old.pt").reward_offset == 0.0
     with pytest.raises(ValueError, match="reward_offset must be a finite number"):
         RewardEnsemble(OBS, SKILL, reward_offset=float("nan"))
 

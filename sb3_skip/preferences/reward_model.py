@@ -233,9 +233,14 @@ class LearnedReward:
     def load(cls, path: str | os.PathLike, device: str | th.device = "cpu") -> LearnedReward:
         """A model from a file written by :meth:`save`."""
         state = torch_load(path)
-        model = cls(**state["config"], device=device)
+        model = cls(**cls._file_config(state["config"]), device=device)
         model.load_state_dict(state)
         return model
+
+    @classmethod
+    def _file_config(cls, config: dict[str, Any]) -> dict[str, Any]:
+        """Constructor arguments of a saved file (a subclass fills in what older files lack)."""
+        return dict(config)
 
     # ------------------------------------------------------------------ shared loops
 
@@ -346,6 +351,11 @@ class RewardEnsemble(LearnedReward):
     @property
     def config(self) -> dict[str, Any]:
         return {"obs_dim": self.obs_dim, "skill_dim": self.skill_dim, **super().config, "reward_offset": self.reward_offset}
+
+    @classmethod
+    def _file_config(cls, config: dict[str, Any]) -> dict[str, Any]:
+        # Files from before the offset existed were trained and used without one.
+        return {"reward_offset": 0.0, **config}
 
     def transition_rewards(self, obs: Any, skills: Any, next_obs: Any = None) -> np.ndarray:
         """The RL reward: :meth:`predict` of the state before the skill and the skill, plus ``reward_offset``.
