@@ -13,8 +13,8 @@ PREF_DIR is the run's preference folder (``reward_model.pt``, ``state.pt``). Thr
    uniformly from the skill env's action space, at the task's start state (seed ``--seed``): how
    much the reward of doing nothing in particular depends on the skill code alone.
 3. **Agents** (``--models``): each runs ``--episodes`` deterministic episodes; every skill step's
-   (observation, skill) is scored by the reward model (its ensemble mean, the reward the agent was
-   trained on) and summed per episode. A reward model that gives an agent that fails the task a
+   (observation, skill) is scored by the reward model (its ensemble mean plus its ``reward_offset``,
+   the reward the agent was trained on) and summed per episode. A reward model that gives an agent that fails the task a
    higher learned return than one that solves it is being exploited: optimising it undoes the task.
 """
 
@@ -75,7 +75,8 @@ def rollouts(model, env, reward_model: RewardEnsemble, episodes: int, seed: int)
             skills.append(action)
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
-        learned.append(float(reward_model.predict(np.asarray(observations), np.asarray(skills)).sum()))
+        # The RL reward (mean + offset): episodes that end at success are shorter, so the offset counts.
+        learned.append(float(reward_model.transition_rewards(np.asarray(observations), np.asarray(skills)).sum()))
         success.append(bool(info.get("is_success", False)))
         subtasks.append(int(info.get("subtasks_completed", 0)))
     return {"learned": np.asarray(learned), "success": np.asarray(success), "subtasks": np.asarray(subtasks)}
