@@ -244,6 +244,11 @@ def test_clear_errors(tmp_path):
         SparseRewardCallback(teacher="mistake")
     with pytest.raises(ValueError, match="end_share"):
         SparseRewardCallback(end_share=1.5)
+    # The preference reward's offset has no meaning for a completion count: refused, not ignored.
+    with pytest.raises(ValueError, match="reward_offset"):
+        SparseRewardCallback(reward_offset=-1.0)
+    with pytest.raises(ValueError, match="takes no reward_offset"):
+        SparseRewardWrapper(SnapSkillEnv(), n_subtasks=1, reward_offset=-1.0)
     labels = SubtaskLabels(OBS, 2)
     with pytest.raises(ValueError, match="integer in"):
         labels.add(np.zeros(OBS), 3)

@@ -108,6 +108,8 @@ class SparseRewardWrapper(PreferenceRewardWrapper):
     """
 
     def __init__(self, env: gym.Env, n_subtasks: int | None = None, **kwargs: Any):
+        if "reward_offset" in kwargs:
+            raise ValueError("SparseRewardWrapper takes no reward_offset: its reward is a completion count, 0 when idle.")
         self.n_subtasks = int(n_subtasks) if n_subtasks is not None else len(env.get_wrapper_attr("subtasks"))
         super().__init__(env, **kwargs)
 
