@@ -14,8 +14,9 @@ PREF_DIR is the run's preference folder (``reward_model.pt``, ``state.pt``). Thr
    much the reward of doing nothing in particular depends on the skill code alone.
 3. **Agents** (``--models``): each runs ``--episodes`` deterministic episodes; every skill step's
    (observation, skill) is scored by the reward model (its ensemble mean plus its ``reward_offset``,
-   the reward the agent was trained on) and summed per episode. A reward model that gives an agent that fails the task a
-   higher learned return than one that solves it is being exploited: optimising it undoes the task.
+   the reward the agent was trained on) and summed per episode. A reward model that gives an agent
+   that fails the task a higher learned return than one that solves it is being exploited:
+   optimising it undoes the task.
 """
 
 from __future__ import annotations

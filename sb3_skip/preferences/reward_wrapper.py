@@ -10,8 +10,9 @@ and a segment's simulator states (one per env step) are all a labelling app need
 is rewarded with the reward model's ensemble mean of r(s, z) for the state BEFORE the skill and the
 skill (the action, clipped to the action box), plus ``reward_offset`` (-1 by default, so that
 terminating at success pays: :mod:`sb3_skip.preferences.reward_model`), so a transition is stored
-in the replay buffer with the learned reward and no true reward ever reaches the agent; before any label the model is the randomly initialised one (the same
-weights in every process, from ``seed``). The env's own reward goes to ``info["true_reward"]``
+in the replay buffer with the learned reward and no true reward ever reaches the agent; before any
+label the model is the randomly initialised one (the same weights in every process, from
+``seed``). The env's own reward goes to ``info["true_reward"]``
 (evaluation and simulated teachers only), and ``info["preference_step"]`` holds what a query
 segment needs (see :class:`~sb3_skip.feedback.segment.Episode`).
 
