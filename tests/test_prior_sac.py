@@ -1,5 +1,7 @@
 """Prior-regularised SAC: divergence, actor initialised from the prior, warm-up, save / load."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch as th
@@ -92,6 +94,23 @@ def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
     model = _model(skills, target_divergence=0.0, learning_starts=10)
     model.learn(total_timesteps=40)
     assert model.log_alpha.item() > 0.0  # started at log(1) = 0; divergence > target raises alpha
+
+
+def test_an_auto_target_divergence_is_the_checkpoint_s_measured_one_and_is_saved(skills, tmp_path):
+    measured = dataclasses.replace(skills, prior_divergence=7.5)
+    model = _model(measured, target_divergence="auto")
+    assert model.target_divergence == 7.5
+    model.save(tmp_path / "auto.zip")
+    assert PriorSAC.load(tmp_path / "auto.zip").target_divergence == 7.5  # a number once resolved
+
+
+@pytest.mark.parametrize(
+    ("target", "match"), [("auto", "lacks"), ("big", "a number of nats or 'auto'"), (-1.0, ">= 0"), (float("nan"), ">= 0")]
+)
+def test_a_target_divergence_that_cannot_be_used_is_refused(skills, target, match):
+    assert skills.prior_divergence is None  # as in checkpoints extracted before it was measured
+    with pytest.raises(ValueError, match=match):
+        _model(skills, target_divergence=target)
 
 
 def test_a_flat_behaviour_prior_regularises_sac_in_the_atomic_action_space():

@@ -172,6 +172,7 @@ def test_extract_writes_a_checkpoint_that_round_trips(tmp_path, tiny_dataset):
     assert loaded.config.decoder_state == POSITION_OBS_INDICES  # the default: joint positions only
     assert (tmp_path / "skills.pt.run" / "logs" / "progress.csv").is_file()
     assert loaded.latent_scale is not None and loaded.latent_scale.shape == (10,)
+    assert loaded.prior_divergence == checkpoint.prior_divergence and loaded.prior_divergence > 0
 
 
 @pytest.mark.slow

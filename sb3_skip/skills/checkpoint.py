@@ -54,6 +54,8 @@ class SkillCheckpoint:
     :param classifier_normalizer: the classifier's state normalisation (statistics of all the data),
         when it differs from the skill model's (weighted) one
     :param latent_scale: per-dimension scale of skill actions (a high quantile of |posterior mean|)
+    :param prior_divergence: mean KL(q(z | window) || p(z | s_0)) over the weighted training windows,
+        in nats: how far from the prior the data's own skills lie (PriorSAC's ``target_divergence="auto"``)
     :param info: extraction settings, metrics and library versions
     """
 
@@ -64,6 +66,7 @@ class SkillCheckpoint:
     latent_scale: np.ndarray | None = None
     info: dict[str, Any] = field(default_factory=dict)
     classifier_normalizer: StateNormalizer | None = None
+    prior_divergence: float | None = None
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the checkpoint atomically."""
@@ -77,6 +80,7 @@ class SkillCheckpoint:
             "classifier_inputs": None if self.classifier is None else self.classifier.inputs,
             "latent_scale": None if self.latent_scale is None else np.asarray(self.latent_scale),
             "classifier_normalizer": None if self.classifier_normalizer is None else self.classifier_normalizer.state_dict(),
+            "prior_divergence": None if self.prior_divergence is None else float(self.prior_divergence),
             "info": {**self.info, "versions": library_versions()},
         }
         return atomic_torch_save(payload, path)
@@ -118,6 +122,7 @@ class SkillCheckpoint:
             scale,
             payload["info"],
             None if cls_norm is None else StateNormalizer.from_state_dict(cls_norm),
+            payload.get("prior_divergence"),  # absent from checkpoints made before it was measured
         )
 
     def check_compatible(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:

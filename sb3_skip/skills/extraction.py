@@ -35,7 +35,7 @@ from sb3_skip.feedback.trajectory_teacher import SourceTeacher
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
 from sb3_skip.skills.config import ExtractionConfig
-from sb3_skip.skills.model import SkillModelConfig, build_model
+from sb3_skip.skills.model import SkillModelConfig, build_model, gaussian_kl
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 
 
@@ -264,19 +264,28 @@ class SkillExtractor:
         return True
 
     # ---- the whole run ---------------------------------------------------------------------------
-    def latent_scale(self, quantile: float = 0.99, batches: int = 20) -> np.ndarray | None:
-        """Per-dimension |posterior mean| quantile over weighted windows: the skill action box scale."""
+    def skill_statistics(self, quantile: float = 0.99, batches: int = 20) -> tuple[np.ndarray | None, float | None]:
+        """The skill action box's scale and the data's divergence from the prior, over weighted windows.
+
+        :return: the per-dimension ``quantile`` of |posterior mean| (the box scale) and the mean
+            KL(q(z | window) || p(z | s_0)) summed over dimensions; ``(None, None)`` for a flat prior
+        """
         if self.config.kind != "skills":
-            return None
+            return None, None
         self.model.eval()
-        means, weights = [], []
+        means, divergences, weights = [], [], []
         for _ in range(batches):
             states, actions, _ = self.sampler.sample(256, self.rng)
-            means.append(self.model.encode_mean(self.normalizer(states), actions).abs())
+            with th.no_grad():
+                normalized = self.normalizer(states)
+                mean_q, log_std_q = self.model.posterior(normalized[:, : self.config.horizon], actions)
+                mean_p, log_std_p = self.model.prior(normalized[:, 0])
+            means.append(mean_q.abs())
+            divergences.append(gaussian_kl(mean_q, log_std_q, mean_p, log_std_p).sum(dim=1))
             weights.append(self.window_weights(states, actions))
-        means, weights = th.cat(means).numpy(), th.cat(weights).numpy()
+        means, divergences, weights = th.cat(means).numpy(), th.cat(divergences).numpy(), th.cat(weights).numpy()
         keep = weights >= np.quantile(weights, 0.5) if self.config.weighting != "none" else np.ones(len(weights), bool)
-        return np.quantile(means[keep], quantile, axis=0)
+        return np.quantile(means[keep], quantile, axis=0), float(divergences[keep].mean())
 
     def run(self) -> SkillCheckpoint:
         """Train (or resume) and write the final checkpoint atomically."""
@@ -300,13 +309,15 @@ class SkillExtractor:
         bar.close()
         self.save_state()
         self.model.eval()
+        latent_scale, prior_divergence = self.skill_statistics()
         checkpoint = SkillCheckpoint(
             config=self.model_config,
             model=self.model,
             normalizer=self.normalizer,
             classifier=self.classifier if self.config.weighting != "none" else None,
             classifier_normalizer=self.classifier_normalizer if self.normalizer is not self.classifier_normalizer else None,
-            latent_scale=self.latent_scale(),
+            latent_scale=latent_scale,
+            prior_divergence=prior_divergence,
             info={
                 "extraction": {k: v for k, v in dataclasses.asdict(self.config).items() if k != "progress"},
                 "dataset_ids": list(self.dataset.metadata),

@@ -14,6 +14,7 @@ flat-prior baseline.
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Any, ClassVar
 
@@ -29,6 +30,23 @@ from sb3_skip.algos.prior_sac.policies import PriorSACPolicy, prior_spec_from_ch
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 
 
+def resolve_target_divergence(target_divergence: float | str, skills: SkillCheckpoint) -> float:
+    """The target divergence as a number: ``"auto"`` reads the checkpoint's measured ``prior_divergence``."""
+    if isinstance(target_divergence, str):
+        if target_divergence != "auto":
+            raise ValueError(f"target_divergence={target_divergence!r}: pass a number of nats or 'auto'.")
+        if skills.prior_divergence is None:
+            raise ValueError(
+                "target_divergence='auto' reads the skill checkpoint's prior_divergence, which this checkpoint "
+                "lacks (a flat prior, or skills extracted before it was measured): pass a number instead "
+                "(SPiRL's is 5.0), or extract the skills again."
+            )
+        return float(skills.prior_divergence)
+    if not math.isfinite(target_divergence) or target_divergence < 0:
+        raise ValueError(f"target_divergence={target_divergence}: the divergence is in nats, a number >= 0.")
+    return float(target_divergence)
+
+
 class PriorSAC(SAC):
     """SAC regularised toward a learned prior (see the module docstring).
 
@@ -36,7 +54,9 @@ class PriorSAC(SAC):
     :param env: the env (a skill env for skill priors, the atomic env for a flat prior)
     :param skills: skill / behaviour-prior checkpoint (object or path); ``None`` = the embedded
         default skills. Only needed to create a model: a loaded model carries its prior.
-    :param target_divergence: the divergence alpha is tuned toward (delta)
+    :param target_divergence: the divergence alpha is tuned toward (delta), or ``"auto"``: the skill
+        checkpoint's ``prior_divergence``, how far from the prior the data's own skills lie (a lower
+        KL weight beta at extraction gives sharper posteriors, so the same skill costs more nats)
     :param alpha_init: initial alpha
     :param learn_alpha: tune alpha (else keep ``alpha_init``)
     :param kl_cap: each state's divergence is capped at this value
@@ -53,7 +73,7 @@ class PriorSAC(SAC):
         policy: str | type[PriorSACPolicy] = "PriorSACPolicy",
         env: GymEnv | str | None = None,
         skills: SkillCheckpoint | str | os.PathLike | None = None,
-        target_divergence: float = 5.0,
+        target_divergence: float | str = 5.0,
         alpha_init: float = 1.0,
         learn_alpha: bool = True,
         kl_cap: float = 50.0,
@@ -75,6 +95,7 @@ class PriorSAC(SAC):
 
             self._skills = load_skills(skills)
             policy_kwargs["prior_spec"] = prior_spec_from_checkpoint(self._skills, latent_scale)
+            self.target_divergence = resolve_target_divergence(target_divergence, self._skills)
         kwargs.pop("ent_coef", None)
         super().__init__(
             policy, env, learning_rate=learning_rate, policy_kwargs=policy_kwargs, ent_coef=1.0, _init_setup_model=False, **kwargs
