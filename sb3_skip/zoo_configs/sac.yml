@@ -4,6 +4,8 @@
 # null = the embedded default skills. Usable directly too:
 #   python -m rl_zoo3.train --algo ALGO --env KitchenMicrowave-v0 --gym-packages sb3_skip \
 #       --conf-file zoo_configs/ALGO.yml -f logs     (stock algorithms: tqc, td3, ppo)
+# target_divergence: the KL to the prior, in nats, that alpha holds the agent near (SPiRL's 5); `auto`
+# uses the skills' measured prior_divergence (docs/design.md section 6), e.g. -params target_divergence:"'auto'".
 
 KitchenMicrowave-v0:
   n_timesteps: 150000
