@@ -36,9 +36,7 @@ from sb3_skip.skills.model import gaussian_kl
 def window_divergences(checkpoint: SkillCheckpoint, demo: EpisodeRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per window of one demonstration: KL(q || prior), KL(q || N(0, I)) and the prior's std, (n,), (n,), (n, latent)."""
     horizon, model = checkpoint.config.horizon, checkpoint.model.eval()
-    starts = list(range(0, len(demo.actions) - horizon + 1, horizon))
-    states = th.as_tensor(np.stack([demo.observations[s : s + horizon + 1] for s in starts]), dtype=th.float32)
-    actions = th.as_tensor(np.stack([demo.actions[s : s + horizon] for s in starts]), dtype=th.float32)
+    states, actions = fidelity.demo_windows(demo, fidelity.full_windows(demo, horizon), horizon)
     with th.no_grad():
         states = checkpoint.normalizer(states)
         mean_q, log_std_q = model.posterior(states[:, :horizon], actions)

@@ -119,12 +119,18 @@ def _windows(demo: EpisodeRecord, horizon: int) -> list[int]:
     return starts
 
 
+def demo_windows(demo: EpisodeRecord, starts: Sequence[int], horizon: int) -> tuple[th.Tensor, th.Tensor]:
+    """The (unnormalised) states (n, H + 1, obs) and actions (n, H, act) of the windows at ``starts``."""
+    states = th.as_tensor(np.stack([demo.observations[s : s + horizon + 1] for s in starts]), dtype=th.float32)
+    actions = th.as_tensor(np.stack([demo.actions[s : s + horizon] for s in starts]), dtype=th.float32)
+    return states, actions
+
+
 @th.no_grad()
 def posterior_means(decoder: SkillDecoder, demo: EpisodeRecord, starts: Sequence[int]) -> np.ndarray:
     """The posterior mean z of the demonstration's windows that start at ``starts``, shape (n, latent)."""
-    horizon, checkpoint = decoder.horizon, decoder.checkpoint
-    states = th.as_tensor(np.stack([demo.observations[s : s + horizon + 1] for s in starts]), dtype=th.float32)
-    actions = th.as_tensor(np.stack([demo.actions[s : s + horizon] for s in starts]), dtype=th.float32)
+    checkpoint = decoder.checkpoint
+    states, actions = demo_windows(demo, starts, decoder.horizon)
     return checkpoint.model.encode_mean(checkpoint.normalizer(states), actions).numpy()
 
 
