@@ -113,6 +113,32 @@ def test_a_target_divergence_that_cannot_be_used_is_refused(skills, target, matc
         _model(skills, target_divergence=target)
 
 
+def test_a_prior_std_scale_widens_the_prior_the_actor_and_the_warm_up_and_is_saved(skills, tmp_path):
+    obs = th.randn(256, 59)
+    plain, wide = _model(skills), _model(skills, prior_std_scale=2.0)
+    with th.no_grad():
+        (mean_1, log_std_1), (mean_2, log_std_2) = plain.policy.prior(obs), wide.policy.prior(obs)
+        th.testing.assert_close(mean_2, mean_1)
+        th.testing.assert_close(log_std_2 - log_std_1, th.full_like(log_std_1, np.log(2.0)))
+        # The actor starts as a copy of the widened prior, so the divergence starts at 0 again.
+        assert wide.policy.divergence(obs, 50.0, 1e-6).abs().max() < 1e-5
+        th.manual_seed(0)
+        spread_1 = th.atanh(plain.policy.sample_prior(obs.repeat(8, 1)).clamp(-0.999, 0.999)) - mean_1.repeat(8, 1)
+        th.manual_seed(0)
+        spread_2 = th.atanh(wide.policy.sample_prior(obs.repeat(8, 1)).clamp(-0.999, 0.999)) - mean_2.repeat(8, 1)
+    assert spread_2.std() > 1.8 * spread_1.std()  # the warm-up's skills are drawn twice as wide
+    wide.save(tmp_path / "wide.zip")
+    loaded = PriorSAC.load(tmp_path / "wide.zip")
+    with th.no_grad():
+        th.testing.assert_close(loaded.policy.prior(obs)[1], log_std_2)
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf"), "wide"])
+def test_a_prior_std_scale_that_is_not_a_positive_number_is_refused(skills, scale):
+    with pytest.raises(ValueError, match="prior_std_scale"):
+        _model(skills, prior_std_scale=scale)
+
+
 def test_a_flat_behaviour_prior_regularises_sac_in_the_atomic_action_space():
     th.manual_seed(0)
     config = SkillModelConfig(obs_dim=59, action_dim=9, kind="flat")

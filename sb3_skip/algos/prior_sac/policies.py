@@ -21,12 +21,17 @@ from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.model import mlp
 
 
-def prior_spec_from_checkpoint(checkpoint: SkillCheckpoint, scale: float | np.ndarray | None = None) -> dict[str, Any]:
+def prior_spec_from_checkpoint(
+    checkpoint: SkillCheckpoint, scale: float | np.ndarray | None = None, std_scale: float = 1.0
+) -> dict[str, Any]:
     """The architecture, normalisation and action scale of a checkpoint's prior (no weights).
 
     For skills the prior is p(z | s) and the scale maps the action box to z; for a flat behaviour
-    prior p(u | s) over pre-tanh actions the scale is 1.
+    prior p(u | s) over pre-tanh actions the scale is 1. ``std_scale`` multiplies the prior's std
+    (see :class:`~sb3_skip.algos.prior_sac.PriorSAC`'s ``prior_std_scale``).
     """
+    if not (isinstance(std_scale, (int, float)) and math.isfinite(std_scale) and std_scale > 0):
+        raise ValueError(f"prior_std_scale={std_scale!r}: the factor on the prior's std must be a number > 0 (1 = the prior as learned).")
     config = checkpoint.config
     if config.kind == "skills":
         out_dim, hidden, layers = config.latent_dim, config.hidden, 6
@@ -45,6 +50,7 @@ def prior_spec_from_checkpoint(checkpoint: SkillCheckpoint, scale: float | np.nd
         "std": np.asarray(checkpoint.normalizer.std, dtype=np.float32).tolist(),
         "clip": float(checkpoint.normalizer.clip),
         "scale": np.broadcast_to(np.asarray(scale, dtype=np.float32), (out_dim,)).tolist(),
+        "std_scale": float(std_scale),
     }
 
 
@@ -67,12 +73,14 @@ class PriorNetwork(nn.Module):
         self.register_buffer("obs_std", th.tensor(spec["std"]))
         self.register_buffer("log_scale", th.log(th.tensor(spec["scale"])))
         self.clip = spec["clip"]
+        # A plain number, not a buffer, so that models saved before the option existed still load.
+        self.log_std_scale = math.log(spec.get("std_scale", 1.0))
 
     def forward(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and log-std in the actor's (scaled pre-tanh) space."""
         x = th.clamp((obs.float() - self.obs_mean) / self.obs_std, -self.clip, self.clip)
         mean, log_std = self.net(x).chunk(2, dim=-1)
-        return mean / self.log_scale.exp(), log_std - self.log_scale
+        return mean / self.log_scale.exp(), log_std - self.log_scale + self.log_std_scale
 
 
 class PriorActor(Actor):

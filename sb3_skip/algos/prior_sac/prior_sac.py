@@ -61,6 +61,10 @@ class PriorSAC(SAC):
     :param learn_alpha: tune alpha (else keep ``alpha_init``)
     :param kl_cap: each state's divergence is capped at this value
     :param prior_std_floor: floor on the prior's std inside the divergence (prior units)
+    :param prior_std_scale: factor on the prior's std (a temperature), applied to the warm-up samples,
+        the actor's initial std (it starts as a copy of the prior) and the prior inside the divergence.
+        Skills extracted with a low KL weight have a narrow prior (docs/design.md section 6): 2 lets
+        the agent reach skills the prior ranks unlikely; 1 = the prior as learned
     :param latent_scale: override of the checkpoint's action-box scale
     :param kwargs: everything else as for SB3's ``SAC`` (``ent_coef`` and ``target_entropy`` are unused)
     """
@@ -78,6 +82,7 @@ class PriorSAC(SAC):
         learn_alpha: bool = True,
         kl_cap: float = 50.0,
         prior_std_floor: float = 0.05,
+        prior_std_scale: float = 1.0,
         latent_scale: float | None = None,
         learning_rate: float | Schedule = 3e-4,
         _init_setup_model: bool = True,
@@ -94,7 +99,7 @@ class PriorSAC(SAC):
             from sb3_skip.wrappers.skill_env import load_skills
 
             self._skills = load_skills(skills)
-            policy_kwargs["prior_spec"] = prior_spec_from_checkpoint(self._skills, latent_scale)
+            policy_kwargs["prior_spec"] = prior_spec_from_checkpoint(self._skills, latent_scale, prior_std_scale)
             self.target_divergence = resolve_target_divergence(target_divergence, self._skills)
         kwargs.pop("ent_coef", None)
         super().__init__(
