@@ -70,8 +70,9 @@ def slide_cabinet(ctx: MotionContext) -> Actions:
     return ctx.done("slide cabinet")
 
 
-def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float) -> Actions:
-    """Grasp a knob's vertical bar and turn it about world +y; grasp again if the turn fell short."""
+def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float, turn: float) -> Actions:
+    """Grasp a knob's vertical bar and turn the hand by ``turn`` rad about world +y; grasp again if
+    the knob fell short of its goal."""
     yield from retreat(ctx)
     approach = np.array([0.0, np.cos(tilt), -np.sin(tilt)])
     grasp_rot = frame(approach, np.array([1.0, 0.0, 0.0]))
@@ -82,7 +83,7 @@ def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float) -> Actions
         yield from ctx.move(knob - 0.02 * approach, grasp_rot, OPEN, speed=0.02, tol=0.006, timeout=20)
         yield from ctx.hold(3, CLOSE)
         grasp = ctx.arm.position
-        turned = rot_axis(np.array([0.0, 1.0, 0.0]), 1.3) @ grasp_rot
+        turned = rot_axis(np.array([0.0, 1.0, 0.0]), turn) @ grasp_rot
         yield from ctx.hold(15, CLOSE, pos=grasp, rot=turned)
         yield from ctx.hold(2, OPEN, pos=grasp, rot=turned)
         yield from ctx.move(grasp - 0.12 * approach, turned, OPEN, tol=0.03, rot_tol=0.5, timeout=10)
@@ -94,12 +95,17 @@ def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float) -> Actions
 
 def bottom_burner(ctx: MotionContext) -> Actions:
     """Turn the bottom-left burner knob (knob 2)."""
-    return (yield from _burner(ctx, "bottom burner", "knob2_site", tilt=0.3))
+    return (yield from _burner(ctx, "bottom burner", "knob2_site", tilt=0.3, turn=1.3))
 
 
 def top_burner(ctx: MotionContext) -> Actions:
-    """Turn the top-left burner knob (knob 4)."""
-    return (yield from _burner(ctx, "top burner", "knob4_site", tilt=0.1))
+    """Turn the top-left burner knob (knob 4).
+
+    The fingers slip more on this knob: a 1.3 rad turn (the bottom knob's) left it 0.19 rad from its
+    goal, inside the 0.3 completion threshold by a margin an imitation loses; 1.7 rad brings it to
+    0.01 (median of 80 demonstrations).
+    """
+    return (yield from _burner(ctx, "top burner", "knob4_site", tilt=0.1, turn=1.7))
 
 
 def _door(

@@ -79,7 +79,7 @@ class ExtractionConfig:
     batch_size: int = 128
     lr: float = 1e-3
     lr_schedule: str = "cosine"
-    beta: float = 5e-4
+    beta: float = 1e-4
     hidden: int = 128
     horizon: int = 10
     latent_dim: int = 10

@@ -72,7 +72,7 @@ class SkillModelConfig:
     hidden: int = 128
     decoder: str = "closed_loop"
     kind: str = "skills"
-    beta: float = 5e-4
+    beta: float = 1e-4
     decoder_state: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:

@@ -6,12 +6,15 @@
 #       --conf-file zoo_configs/ALGO.yml -f logs     (stock algorithms: tqc, td3, ppo)
 # target_divergence: the KL to the prior, in nats, that alpha holds the agent near (SPiRL's 5); `auto`
 # uses the skills' measured prior_divergence (docs/design.md section 6), e.g. -params target_divergence:"'auto'".
+# prior_std_scale: the prior's std times this, for the warm-up, the actor's start and the divergence: the
+# default skills' prior is narrow (beta 1e-4), and at 1 the agent never found mk's kettle (docs/design.md section 6).
 
 KitchenMicrowave-v0:
   n_timesteps: 150000
   policy: 'PriorSACPolicy'
   skills: null
   target_divergence: 5.0
+  prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
   buffer_size: 1000000
@@ -33,6 +36,7 @@ KitchenKettle-v0:
   policy: 'PriorSACPolicy'
   skills: null
   target_divergence: 5.0
+  prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
   buffer_size: 1000000
@@ -54,6 +58,7 @@ KitchenMicrowaveKettle-v0:
   policy: 'PriorSACPolicy'
   skills: null
   target_divergence: 5.0
+  prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
   buffer_size: 1000000
@@ -75,6 +80,7 @@ KitchenKettleBottomBurner-v0:
   policy: 'PriorSACPolicy'
   skills: null
   target_divergence: 5.0
+  prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
   buffer_size: 1000000
@@ -96,6 +102,7 @@ KitchenMicrowaveKettleBottomBurner-v0:
   policy: 'PriorSACPolicy'
   skills: null
   target_divergence: 5.0
+  prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
   buffer_size: 1000000
@@ -117,6 +124,7 @@ KitchenKettleBottomBurnerSlideCabinet-v0:
   policy: 'PriorSACPolicy'
   skills: null
   target_divergence: 5.0
+  prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
   buffer_size: 1000000
