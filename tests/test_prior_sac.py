@@ -163,3 +163,17 @@ def test_a_flat_behaviour_prior_regularises_sac_in_the_atomic_action_space():
     th.testing.assert_close(mean_actor, mean_prior)  # scale 1: pre-tanh actions
     model.learn(total_timesteps=40)
     assert model._n_updates > 0
+
+
+def test_the_zoo_s_search_space_samples_arguments_that_build_a_prior_sac(skills):
+    from optuna.trial import FixedTrial
+    from rl_zoo3 import hyperparams_opt
+
+    from sb3_skip.zoo.train import register_zoo_algorithms
+
+    register_zoo_algorithms()
+    chosen = dict(learning_rate=1e-4, batch_size=128, gamma=0.99, tau=0.01, target_divergence=2.0, prior_std_scale=1.5)
+    params = hyperparams_opt.HYPERPARAMS_SAMPLER["sac"](FixedTrial(chosen), 10, 1, {})
+    assert params == chosen
+    model = _model(skills, **{k: v for k, v in params.items() if k != "batch_size"})
+    assert model.policy.prior_spec["std_scale"] == 1.5 and model.target_divergence == 2.0

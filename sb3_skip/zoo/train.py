@@ -100,6 +100,7 @@ def _sample_prior_sac_params(trial: Any, n_actions: int, n_envs: int, additional
         "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
         "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
         "target_divergence": trial.suggest_float("target_divergence", 0.5, 10.0, log=True),
+        "prior_std_scale": trial.suggest_categorical("prior_std_scale", [1.0, 1.5, 2.0, 3.0]),
     }
 
 
