@@ -31,7 +31,9 @@ def prior_spec_from_checkpoint(
     (see :class:`~sb3_skip.algos.prior_sac.PriorSAC`'s ``prior_std_scale``).
     """
     if not (isinstance(std_scale, (int, float)) and math.isfinite(std_scale) and std_scale > 0):
-        raise ValueError(f"prior_std_scale={std_scale!r}: the factor on the prior's std must be a number > 0 (1 = the prior as learned).")
+        raise ValueError(
+            f"prior_std_scale={std_scale!r}: the factor on the prior's std must be a number > 0 (1 = the prior as learned)."
+        )
     config = checkpoint.config
     if config.kind == "skills":
         out_dim, hidden, layers = config.latent_dim, config.hidden, 6
