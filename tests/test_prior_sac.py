@@ -133,6 +133,18 @@ def test_a_prior_std_scale_widens_the_prior_the_actor_and_the_warm_up_and_is_sav
         th.testing.assert_close(loaded.policy.prior(obs)[1], log_std_2)
 
 
+def test_a_prior_spec_saved_before_the_std_scale_existed_means_the_prior_as_learned(skills):
+    from sb3_skip.algos.prior_sac.policies import PriorNetwork, prior_spec_from_checkpoint
+
+    spec = prior_spec_from_checkpoint(skills)
+    old = {k: v for k, v in spec.items() if k != "std_scale"}  # the spec of a model saved before
+    new, legacy = PriorNetwork(spec), PriorNetwork(old)
+    legacy.load_state_dict(new.state_dict())
+    obs = th.randn(8, 59)
+    with th.no_grad():
+        th.testing.assert_close(legacy(obs), new(obs))
+
+
 @pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf"), "wide"])
 def test_a_prior_std_scale_that_is_not_a_positive_number_is_refused(skills, scale):
     with pytest.raises(ValueError, match="prior_std_scale"):
