@@ -115,7 +115,7 @@ def test_a_target_divergence_that_cannot_be_used_is_refused(skills, target, matc
 
 def test_a_prior_std_scale_widens_the_prior_the_actor_and_the_warm_up_and_is_saved(skills, tmp_path):
     obs = th.randn(256, 59)
-    plain, wide = _model(skills), _model(skills, prior_std_scale=2.0)
+    plain, wide = _model(skills), _model(skills, prior_std_scale=np.float32(2.0))  # numpy numbers are numbers too
     with th.no_grad():
         (mean_1, log_std_1), (mean_2, log_std_2) = plain.policy.prior(obs), wide.policy.prior(obs)
         th.testing.assert_close(mean_2, mean_1)
@@ -145,7 +145,7 @@ def test_a_prior_spec_saved_before_the_std_scale_existed_means_the_prior_as_lear
         th.testing.assert_close(legacy(obs), new(obs))
 
 
-@pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf"), "wide"])
+@pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf"), "wide", True])
 def test_a_prior_std_scale_that_is_not_a_positive_number_is_refused(skills, scale):
     with pytest.raises(ValueError, match="prior_std_scale"):
         _model(skills, prior_std_scale=scale)

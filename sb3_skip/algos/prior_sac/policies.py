@@ -8,6 +8,7 @@ near the centre of the box. Dividing both Gaussians by the same scale leaves the
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ def prior_spec_from_checkpoint(
     prior p(u | s) over pre-tanh actions the scale is 1. ``std_scale`` multiplies the prior's std
     (see :class:`~sb3_skip.algos.prior_sac.PriorSAC`'s ``prior_std_scale``).
     """
-    if not (isinstance(std_scale, (int, float)) and math.isfinite(std_scale) and std_scale > 0):
+    if isinstance(std_scale, bool) or not (isinstance(std_scale, numbers.Real) and math.isfinite(std_scale) and std_scale > 0):
         raise ValueError(
             f"prior_std_scale={std_scale!r}: the factor on the prior's std must be a number > 0 (1 = the prior as learned)."
         )
