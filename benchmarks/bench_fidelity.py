@@ -58,10 +58,12 @@ def _subtask_job(job: tuple[str, str, str, int]) -> dict:
 
 def _floor_job(job: tuple[str, int]) -> dict:
     subtask, demos = job
-    errors = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos)
+    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos)
+    errors = np.concatenate(by_demo)
     return {
         "subtask": subtask,
         "ee_error_cm_median": float(100 * np.median(errors)),
+        "ee_error_cm_median_interval": [100 * x for x in fidelity.median_interval(by_demo)],
         "ee_error_cm_p90": float(100 * np.quantile(errors, 0.9)),
     }
 
@@ -119,6 +121,16 @@ def print_fidelity(results: dict, floor: dict | None = None) -> None:
         )
         reference = f"{floor[s]['ee_error_cm_median']:.2f} / {floor[s]['ee_error_cm_p90']:.2f}".rjust(22) if floor else ""
         print(f"{s:<16}{cells}{reference}")
+    print("\n(b) the end-effector median's 90% interval, cm (bootstrap over demonstrations; '-': not recorded)")
+    print(f"{'subtask':<16}{head}" + (f"{'expert noise floor':>22}" if floor else ""))
+
+    def interval(result: dict) -> str:
+        low_high = result.get("ee_error_cm_median_interval")
+        return "-" if low_high is None else f"{low_high[0]:.2f} - {low_high[1]:.2f}"
+
+    for s in SUBTASKS:
+        cells = "".join(interval(r["subtasks"][s]).rjust(max(width, len(n) + 2)) for n, r in results.items())
+        print(f"{s:<16}{cells}" + (interval(floor[s]).rjust(22) if floor else ""))
     print("\n(b) gripper-opening error, cm, median / 90th percentile")
     print(f"{'subtask':<16}{head}")
     for s in SUBTASKS:

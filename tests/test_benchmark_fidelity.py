@@ -74,6 +74,8 @@ def test_fidelity_of_a_real_checkpoint_and_prior_rollouts(tmp_path, env_and_demo
     summary = result.summary()
     assert summary["demonstrations"] == 1 and summary["windows"] == len(demo.actions) // 10
     assert 0 <= summary["ee_error_cm_median"] <= summary["ee_error_cm_p90"]
+    low, high = summary["ee_error_cm_median_interval"]
+    assert low == pytest.approx(summary["ee_error_cm_median"]) == pytest.approx(high)  # one demonstration
     rollouts = fidelity.prior_task_rollouts(decoder, "mk", episodes=2, max_steps=20)
     assert rollouts["episodes"] == 2 and rollouts["episode_steps"] == 20
     assert set(rollouts["episodes_completing_each_subtask"]) == {"microwave", "kettle"}
@@ -99,7 +101,24 @@ def test_the_noise_floor_is_the_action_noise_alone(env_and_demo):
     # The clean actions come with the very episode the benchmark replays; they differ by the noise.
     assert int(demo.seed) == seed and np.array_equal(same.actions, demo.actions) and clean.shape == demo.actions.shape
     assert 0.02 < np.abs(clean - demo.actions).mean() < 0.06
-    noisy = fidelity.noise_floor_errors(env, "light switch", 1)
+    (noisy,) = fidelity.noise_floor_errors(env, "light switch", 1)
     # Without noise the floor is the restore's own inexactness (a few mm, as replaying the demo itself).
-    quiet = fidelity.noise_floor_errors(env, "light switch", 1, action_noise=0.0)
+    (quiet,) = fidelity.noise_floor_errors(env, "light switch", 1, action_noise=0.0)
     assert len(noisy) == len(demo.actions) // 10 and quiet.max() < 5e-3 and np.median(noisy) > 2 * np.median(quiet) + 2e-3
+
+
+def test_the_median_interval_resamples_demonstrations():
+    rng = np.random.default_rng(0)
+    alike = [rng.normal(1.0, 0.2, size=8) for _ in range(20)]
+    low, high = fidelity.median_interval(alike)
+    assert low < np.median(np.concatenate(alike)) < high and high - low < 0.2
+    # More demonstrations, a narrower interval; demonstrations that differ widen it (windows of one
+    # demonstration are resampled together, not as independent draws).
+    more_low, more_high = fidelity.median_interval([rng.normal(1.0, 0.2, size=8) for _ in range(200)])
+    assert more_high - more_low < (high - low) / 2
+    apart = [np.full(8, 0.5 if i % 2 else 1.5) + rng.normal(0, 0.01, size=8) for i in range(20)]
+    apart_low, apart_high = fidelity.median_interval(apart)
+    assert apart_high - apart_low > 0.5
+    assert fidelity.median_interval(alike) == (low, high)  # seeded
+    with pytest.raises(ValueError, match="at least one demonstration"):
+        fidelity.median_interval([])

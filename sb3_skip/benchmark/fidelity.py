@@ -91,8 +91,9 @@ def fresh_demonstrations(
 
 def noise_floor_errors(
     env: KitchenTaskEnv, subtask: str, count: int, horizon: int = 10, action_noise: float = DEMO_ACTION_NOISE
-) -> np.ndarray:
-    """End-effector errors (metres) of the expert's noise-free commands, one per full window.
+) -> list[np.ndarray]:
+    """End-effector errors (metres) of the expert's noise-free commands: per demonstration, one per
+    full window.
 
     The demonstrations are those of :func:`fresh_demonstrations` (same seeds, so the same episodes);
     from each window's recorded start the expert's actions before the noise are executed open loop
@@ -100,12 +101,37 @@ def noise_floor_errors(
     """
     errors = []
     for demo, clean in _completed_demonstrations(env, subtask, count, action_noise):
+        per_window = []
         for start in full_windows(demo, horizon):
             _restore(env, demo, start)
             for action in clean[start : start + horizon]:
                 env.step(action)
-            errors.append(_end_effector_error(env, demo, start + horizon))
-    return np.asarray(errors)
+            per_window.append(_end_effector_error(env, demo, start + horizon))
+        errors.append(np.asarray(per_window))
+    return errors
+
+
+def median_interval(
+    errors_by_demo: Sequence[np.ndarray], level: float = 0.9, resamples: int = 2_000, seed: int = 0
+) -> tuple[float, float]:
+    """Bootstrap interval of the median window error, resampling whole demonstrations.
+
+    Windows of one demonstration are not independent draws (they share its style and its noise), so
+    the demonstrations are what is resampled. The interval says how far a median measured on this
+    many demonstrations may be from the one on many more.
+
+    :param errors_by_demo: each demonstration's window errors
+    :param level: coverage of the interval (0.9: the 5th to the 95th percentile of the resampled medians)
+    :param resamples: bootstrap resamples
+    :param seed: seed of the resampling
+    """
+    if not errors_by_demo or not 0 < level < 1:
+        raise ValueError(f"Need at least one demonstration and 0 < level < 1, got {len(errors_by_demo)} and {level}.")
+    rng = np.random.default_rng(seed)
+    n = len(errors_by_demo)
+    medians = [np.median(np.concatenate([errors_by_demo[i] for i in rng.integers(0, n, size=n)])) for _ in range(resamples)]
+    low, high = np.quantile(medians, [(1 - level) / 2, (1 + level) / 2])
+    return float(low), float(high)
 
 
 def _windows(demo: EpisodeRecord, horizon: int) -> list[int]:
@@ -213,6 +239,7 @@ class SubtaskFidelity:
     :param replay_completed: how many posterior replays completed the subtask
     :param ee_error: one-skill end-effector errors (metres), one per window
     :param grip_error: one-skill gripper-opening errors (metres), one per window
+    :param window_demo: index of each window's demonstration (for :func:`median_interval`)
     """
 
     subtask: str
@@ -220,10 +247,13 @@ class SubtaskFidelity:
     replay_completed: int
     ee_error: np.ndarray = field(repr=False)
     grip_error: np.ndarray = field(repr=False)
+    window_demo: np.ndarray = field(repr=False)
 
     def summary(self) -> dict:
-        """Median and 90th percentiles in centimetres, replay share."""
+        """Median and 90th percentiles in centimetres (with the median's 90% bootstrap interval over
+        demonstrations), replay share."""
         cm = lambda values, q: float(np.quantile(values, q) * 100)  # noqa: E731
+        by_demo = [self.ee_error[self.window_demo == i] for i in range(self.demonstrations)]
         return {
             "subtask": self.subtask,
             "demonstrations": self.demonstrations,
@@ -231,6 +261,7 @@ class SubtaskFidelity:
             "replay_share": self.replay_completed / self.demonstrations,
             "windows": int(len(self.ee_error)),
             "ee_error_cm_median": cm(self.ee_error, 0.5),
+            "ee_error_cm_median_interval": [100 * x for x in median_interval(by_demo)],
             "ee_error_cm_p90": cm(self.ee_error, 0.9),
             "grip_error_cm_median": cm(self.grip_error, 0.5),
             "grip_error_cm_p90": cm(self.grip_error, 0.9),
@@ -242,13 +273,14 @@ def subtask_fidelity(
 ) -> SubtaskFidelity:
     """Posterior replay and one-skill fidelity of ``decoder`` on demonstrations of ``subtask``."""
     env = env or KitchenTaskEnv(SUBTASKS)
-    completed, ee, grip = 0, [], []
-    for demo in demos:
+    completed, ee, grip, index = 0, [], [], []
+    for i, demo in enumerate(demos):
         completed += posterior_replay(env, decoder, demo, subtask)
         e, g = one_skill_errors(env, decoder, demo)
         ee.append(e)
         grip.append(g)
-    return SubtaskFidelity(subtask, len(demos), completed, np.concatenate(ee), np.concatenate(grip))
+        index.append(np.full(len(e), i))
+    return SubtaskFidelity(subtask, len(demos), completed, np.concatenate(ee), np.concatenate(grip), np.concatenate(index))
 
 
 def prior_task_rollouts(decoder: SkillDecoder, task: str, episodes: int, seed: int = 0, max_steps: int | None = None) -> dict:
