@@ -2,14 +2,15 @@
 
 Usage:
   python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
-      [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--workers 2] [--out fidelity.json] \
-      [--merge EARLIER.json ...]
+      [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--action-noise X] [--workers 2] \
+      [--out fidelity.json] [--merge EARLIER.json ...]
 
 ``--merge`` prints earlier ``--out`` files' checkpoints beside the new ones (demonstration seeds and
 episode seeds are fixed, so a checkpoint's numbers do not depend on the invocation).
 
 For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds no collection
-uses; checked against ``--dataset`` when given):
+uses; checked against ``--dataset`` when given) with the dataset's action noise (its metadata's
+``demo_action_noise``; ``--action-noise`` overrides it, and without ``--dataset`` it is 0.05):
 (a) posterior replay from the start state: share of demonstrations whose subtask the replay completes;
 (b) one skill from each recorded window start state: end-effector error and gripper-opening error
     at the window's end, median and 90th percentile, in cm; beside it, for reference, the expert's
@@ -33,6 +34,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark import fidelity  # noqa: E402
+from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
 from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
@@ -48,17 +50,18 @@ def _decoder(path: str) -> SkillDecoder:
     return _CACHE[path]
 
 
-def _subtask_job(job: tuple[str, str, str, int]) -> dict:
-    name, path, subtask, demos = job
+def _subtask_job(job: tuple[str, str, str, int, float]) -> dict:
+    name, path, subtask, demos, noise = job
     th.set_num_threads(1)
     env = KitchenTaskEnv(SUBTASKS)
-    result = fidelity.subtask_fidelity(_decoder(path), subtask, fidelity.fresh_demonstrations(env, subtask, demos), env)
+    demonstrations = fidelity.fresh_demonstrations(env, subtask, demos, action_noise=noise)
+    result = fidelity.subtask_fidelity(_decoder(path), subtask, demonstrations, env)
     return {"name": name, **result.summary()}
 
 
-def _floor_job(job: tuple[str, int]) -> dict:
-    subtask, demos = job
-    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos)
+def _floor_job(job: tuple[str, int, float]) -> dict:
+    subtask, demos, noise = job
+    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos, action_noise=noise)
     errors = np.concatenate(by_demo)
     return {
         "subtask": subtask,
@@ -74,19 +77,30 @@ def _task_job(job: tuple[str, str, str, int]) -> dict:
     return {"name": name, **fidelity.prior_task_rollouts(_decoder(path), task, episodes, seed=2_000)}
 
 
+def dataset_action_noise(path: str) -> float | None:
+    """The action noise of the dataset's expert demonstrations as ``sb3-skip collect`` recorded it
+    (``None`` if its metadata does not say)."""
+    from sb3_skip.data.dataset import read_metadata
+
+    noise = read_metadata(path).get("demo_action_noise")
+    return None if noise is None else float(noise)
+
+
 def dataset_seeds(path: str) -> list[int]:
     from sb3_skip.data.dataset import load_offline_dataset
 
     return [int(e.seed) for e in load_offline_dataset(path)]
 
 
-def evaluate_fidelity(skills: dict[str, str], demos: int, episodes: int, workers: int) -> tuple[dict, dict]:
+def evaluate_fidelity(
+    skills: dict[str, str], demos: int, episodes: int, workers: int, action_noise: float = DEMO_ACTION_NOISE
+) -> tuple[dict, dict]:
     """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``; and
-    the expert's noise floor of (b) by subtask."""
-    subtask_jobs = [(n, p, s, demos) for n, p in skills.items() for s in SUBTASKS]
+    the expert's noise floor of (b) by subtask. ``action_noise``: the demonstrations' (the dataset's)."""
+    subtask_jobs = [(n, p, s, demos, action_noise) for n, p in skills.items() for s in SUBTASKS]
     task_jobs = [(n, p, t, episodes) for n, p in skills.items() for t in TASK_CODES]
     with mp.get_context("fork").Pool(workers) as pool:
-        floor = {row["subtask"]: row for row in pool.map(_floor_job, [(s, demos) for s in SUBTASKS], chunksize=1)}
+        floor = {row["subtask"]: row for row in pool.map(_floor_job, [(s, demos, action_noise) for s in SUBTASKS], chunksize=1)}
         subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
         task_rows = pool.map(_task_job, task_jobs, chunksize=1) if episodes else []
     results = {name: {"checkpoint": path, "subtasks": {}, "tasks": {}} for name, path in skills.items()}
@@ -166,20 +180,32 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=20, help="fresh demonstrations per subtask")
     parser.add_argument("--episodes", type=int, default=50, help="prior-rollout episodes per task (0: skip (c))")
     parser.add_argument("--dataset", default=None, help="training dataset whose seeds the demonstrations must avoid")
+    parser.add_argument(
+        "--action-noise",
+        type=float,
+        default=None,
+        help="the demonstrations' action noise (default: --dataset's demo_action_noise, else DEMO_ACTION_NOISE)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")
     args = parser.parse_args()
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
+    if args.action_noise is None:
+        args.action_noise = dataset_action_noise(args.dataset) if args.dataset else DEMO_ACTION_NOISE
+        if args.action_noise is None:
+            parser.error(f"{args.dataset}'s metadata has no demo_action_noise: give --action-noise.")
     earlier, floor = {}, None
     for path in args.merge:
         with open(path) as f:
             stored = json.load(f)
-        if (stored["args"]["demos"], stored["args"]["episodes"]) != (args.demos, args.episodes):
+        # Files written before --action-noise existed all used DEMO_ACTION_NOISE's 0.05.
+        settings = (stored["args"]["demos"], stored["args"]["episodes"], stored["args"].get("action_noise", 0.05))
+        if settings != (args.demos, args.episodes, args.action_noise):
             parser.error(
-                f"{path} used --demos {stored['args']['demos']} --episodes {stored['args']['episodes']}: "
-                f"merge only results of --demos {args.demos} --episodes {args.episodes}."
+                f"{path} used --demos {settings[0]} --episodes {settings[1]} --action-noise {settings[2]}: merge only "
+                f"results of --demos {args.demos} --episodes {args.episodes} --action-noise {args.action_noise}."
             )
         twice = sorted((set(earlier) | set(skills)) & set(stored["results"]))
         if twice:
@@ -194,10 +220,13 @@ def main() -> None:
             [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset)
         )
     start = time.perf_counter()
-    new, new_floor = evaluate_fidelity(skills, args.demos, args.episodes, args.workers) if skills else ({}, None)
+    new, new_floor = (
+        evaluate_fidelity(skills, args.demos, args.episodes, args.workers, args.action_noise) if skills else ({}, None)
+    )
     results, floor = {**earlier, **new}, new_floor or floor
     print(
-        f"{args.demos} fresh demonstrations per subtask, {args.episodes} prior episodes per task, "
+        f"{args.demos} fresh demonstrations per subtask (action noise {args.action_noise}), "
+        f"{args.episodes} prior episodes per task, "
         f"{time.perf_counter() - start:.0f} s\n"
     )
     print_fidelity(results, floor)

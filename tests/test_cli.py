@@ -39,8 +39,11 @@ def fake_collect(monkeypatch, tmp_path):
     """Stand-in for sb3_skip.data.collect: records its arguments and writes a two-episode dataset."""
     calls = []
 
-    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite):
-        calls.append(dict(n_expert=n_expert, n_random=n_random, out=out, workers=workers, seed=seed, overwrite=overwrite))
+    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite, demo_noise=None):
+        calls.append(
+            dict(n_expert=n_expert, n_random=n_random, out=out, workers=workers, seed=seed, overwrite=overwrite)
+            | ({} if demo_noise is None else {"demo_noise": demo_noise})
+        )
         records = [_tiny_record("expert"), _tiny_record("random")]
         return write_dataset(records, out, overwrite=overwrite, extra_metadata={"seed": seed})
 
@@ -90,6 +93,8 @@ def test_collect_forwards_its_arguments(fake_collect):
     argv = ["collect", "--expert", "3", "--random", "4", "--out", "d/x-v1", "--workers", "1", "--seed", "7", "--overwrite"]
     assert main(argv) == 0
     assert fake_collect == [dict(n_expert=3, n_random=4, out="d/x-v1", workers=1, seed=7, overwrite=True)]
+    assert main(["collect", "--out", "d/y-v1", "--demo-noise", "0.03"]) == 0
+    assert fake_collect[-1]["demo_noise"] == 0.03
 
 
 def test_existing_output_is_an_error_without_overwrite(fake_collect, capsys):
@@ -106,7 +111,16 @@ def test_bad_dataset_name_is_an_error(fake_collect, capsys):
     assert capsys.readouterr().err.startswith("error: The output folder name 'tiny' is not a Minari dataset id")
 
 
-@pytest.mark.parametrize("argv", [["collect", "--workers", "0"], ["collect", "--expert", "-1"], ["collect", "--seed", "x"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["collect", "--workers", "0"],
+        ["collect", "--expert", "-1"],
+        ["collect", "--seed", "x"],
+        ["collect", "--demo-noise", "-0.1"],
+        ["collect", "--demo-noise", "nan"],
+    ],
+)
 def test_invalid_numbers_are_rejected_by_argparse(argv, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(argv)

@@ -17,7 +17,7 @@ def short_random_episodes(monkeypatch):
     monkeypatch.setattr(collect, "RANDOM_EPISODE_STEPS", 30)
     # Only 3-subtask demos keep the test short.
     original = collect.expert_episode
-    monkeypatch.setattr(collect, "expert_episode", lambda seed, index: original(seed, index, lengths=(3,)))
+    monkeypatch.setattr(collect, "expert_episode", lambda seed, index, **kw: original(seed, index, lengths=(3,), **kw))
 
 
 def test_random_episode_starts_from_the_given_state():
@@ -54,12 +54,28 @@ def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, 
     from sb3_skip.cli.main import main
 
     out = tmp_path / "tiny-noisy-v0"
-    assert main(["collect", "--expert", "2", "--random", "2", "--out", str(out), "--workers", "2", "--seed", "1"]) == 0
+    argv = [
+        "collect",
+        "--expert",
+        "2",
+        "--random",
+        "2",
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--seed",
+        "1",
+        "--demo-noise",
+        "0.03",
+    ]
+    assert main(argv) == 0
     assert "4 episodes" in capsys.readouterr().out
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
     dataset = minari.load_dataset("tiny-noisy-v0")
     assert dataset.total_episodes == 4
     assert dataset.storage.metadata["expert_max_action"] == 0.9  # the expert's smoothing is recorded
+    assert dataset.storage.metadata["demo_action_noise"] == 0.03  # the fidelity benchmark reads it
     loaded = load_offline_dataset(out)
     assert loaded.counts_by_source() == {"expert": 2, "random": 2}
     episodes = list(loaded)
@@ -75,3 +91,17 @@ def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, 
 def test_bad_collection_arguments():
     with pytest.raises(ValueError, match="at least one expert"):
         collect_episodes(n_expert=0, n_random=3, progress=False)
+    with pytest.raises(ValueError, match="action noise must be a standard deviation"):
+        collect_episodes(n_expert=1, n_random=0, progress=False, demo_noise=-0.1)
+
+
+def test_the_demonstrations_noise_is_the_one_asked_for():
+    from sb3_skip.data.collect import expert_episode
+
+    quiet = expert_episode(7, 0, action_noise=0.0)
+    noisy = expert_episode(7, 0, action_noise=0.05)
+    # Same seed, same style and subtasks: the first command differs by the noise draw alone.
+    assert quiet.subtasks_attempted == noisy.subtasks_attempted
+    np.testing.assert_array_equal(quiet.actions, expert_episode(7, 0, action_noise=0.0).actions)
+    first = np.abs(noisy.actions[0] - quiet.actions[0])
+    assert 0 < first.max() < 0.25 and 0.01 < first.mean() < 0.1

@@ -38,6 +38,13 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _noise_std(text: str) -> float:
+    value = float(text)
+    if not 0 <= value <= 1:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be a standard deviation in [0, 1] (actions lie in [-1, 1]), got {text}")
+    return value
+
+
 #: The noise settings a simulated preference teacher takes (``ScriptedPreferenceTeacher``'s; not imported
 #: here to keep --help fast).
 TEACHER_NOISE_KEYS = ("eps_mistake", "eps_skip", "eps_equal", "beta", "gamma")
@@ -96,6 +103,14 @@ def _add_collect(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--workers", type=_positive_int, default=2, help="parallel collection processes")
     parser.add_argument("--seed", type=int, default=0, help="base random seed")
+    parser.add_argument(
+        "--demo-noise",
+        type=_noise_std,
+        default=argparse.SUPPRESS,  # the library's default (DEMO_ACTION_NOISE), not imported here
+        metavar="STD",
+        help="standard deviation of the Gaussian noise on the expert's actions, recorded in the dataset's "
+        "metadata (default: 0.05, sb3_skip.data.collect.DEMO_ACTION_NOISE)",
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     parser.set_defaults(func=_run_collect)
 
@@ -111,6 +126,7 @@ def _run_collect(args: argparse.Namespace) -> int:
         workers=args.workers,
         seed=args.seed,
         overwrite=args.overwrite,
+        **({"demo_noise": args.demo_noise} if "demo_noise" in args else {}),
     )
     metadata = read_metadata(path)
     counts = metadata.get("num_episodes_by_source", {})

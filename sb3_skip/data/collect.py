@@ -9,6 +9,7 @@ depend on the number of workers.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
 from collections.abc import Sequence
@@ -46,12 +47,15 @@ def _worker_env() -> KitchenTaskEnv:
     return _ENV
 
 
-def expert_episode(seed: int, index: int, lengths: Sequence[int] = (3, 4)) -> EpisodeRecord | None:
+def expert_episode(
+    seed: int, index: int, lengths: Sequence[int] = (3, 4), action_noise: float = DEMO_ACTION_NOISE
+) -> EpisodeRecord | None:
     """One completed scripted demonstration of a random ordered combination of subtasks.
 
     :param seed: the collection's seed
     :param index: which demonstration
     :param lengths: allowed numbers of subtasks per demonstration
+    :param action_noise: standard deviation of the Gaussian noise added to the expert's actions
     :return: the first attempt that completed all its subtasks, or ``None``
     """
     from sb3_skip.experts import rollout_expert, sample_subtask_sequence
@@ -64,7 +68,7 @@ def expert_episode(seed: int, index: int, lengths: Sequence[int] = (3, 4)) -> Ep
             env,
             subtasks,
             episode_seed,
-            action_noise=DEMO_ACTION_NOISE,
+            action_noise=action_noise,
             max_steps=DEMO_STEPS_PER_SUBTASK * len(subtasks),
         )
         if all(name in record.subtasks_completed for name in subtasks):
@@ -92,9 +96,9 @@ def random_episode(seed: int, index: int, start_qpos: np.ndarray, steps: int | N
     return recorder.record("random", episode_seed)
 
 
-def _expert_job(args: tuple[int, int]) -> tuple[int, EpisodeRecord | None]:
-    seed, index = args
-    return index, expert_episode(seed, index)
+def _expert_job(args: tuple[int, int, float]) -> tuple[int, EpisodeRecord | None]:
+    seed, index, action_noise = args
+    return index, expert_episode(seed, index, action_noise=action_noise)
 
 
 def _random_job(args: tuple[int, int, np.ndarray]) -> tuple[int, EpisodeRecord]:
@@ -125,6 +129,7 @@ def collect_episodes(
     workers: int = 2,
     seed: int = 0,
     progress: bool = True,
+    demo_noise: float = DEMO_ACTION_NOISE,
 ) -> list[EpisodeRecord]:
     """Generate the expert demonstrations, then the random trajectories started from their states.
 
@@ -133,13 +138,16 @@ def collect_episodes(
     :param workers: parallel worker processes
     :param seed: seed of the whole collection
     :param progress: show progress bars
+    :param demo_noise: standard deviation of the action noise in the expert demonstrations
     :return: expert episodes first, then random ones, each in index order
     """
+    if not (math.isfinite(demo_noise) and 0 <= demo_noise <= 1):
+        raise ValueError(f"The demonstrations' action noise must be a standard deviation in [0, 1], got {demo_noise}.")
     if n_expert < 1 and n_random > 0:
         raise ValueError("Random trajectories start from expert states: collect at least one expert demonstration.")
     if n_expert < 0 or n_random < 0 or workers < 1:
         raise ValueError(f"Counts must be >= 0 and workers >= 1, got expert={n_expert}, random={n_random}, workers={workers}.")
-    experts = _run_jobs(_expert_job, [(seed, i) for i in range(n_expert)], workers, "expert demos", progress)
+    experts = _run_jobs(_expert_job, [(seed, i, demo_noise) for i in range(n_expert)], workers, "expert demos", progress)
     failed = [i for i, record in experts.items() if record is None]
     if failed:
         raise RuntimeError(
@@ -163,6 +171,7 @@ def collect_dataset(
     seed: int = 0,
     overwrite: bool = False,
     progress: bool = True,
+    demo_noise: float = DEMO_ACTION_NOISE,
 ) -> Path:
     """Collect the noisy offline dataset and write it as a local Minari dataset.
 
@@ -173,6 +182,8 @@ def collect_dataset(
     :param seed: seed of the whole collection
     :param overwrite: replace an existing dataset at ``out``
     :param progress: show progress bars
+    :param demo_noise: standard deviation of the action noise in the expert demonstrations (recorded in
+        the metadata as ``demo_action_noise``; the fidelity benchmark's demonstrations use it)
     :return: the dataset folder
     """
     from sb3_skip.data.dataset import dataset_id_from_path, write_dataset
@@ -182,12 +193,12 @@ def collect_dataset(
     dataset_id_from_path(out)
     if Path(out).exists() and not overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite to replace it.")
-    records = collect_episodes(n_expert, n_random, workers=workers, seed=seed, progress=progress)
+    records = collect_episodes(n_expert, n_random, workers=workers, seed=seed, progress=progress, demo_noise=demo_noise)
     metadata = {
         "n_expert": n_expert,
         "n_random": n_random,
         "seed": seed,
-        "demo_action_noise": DEMO_ACTION_NOISE,
+        "demo_action_noise": demo_noise,
         "random_episode_steps": RANDOM_EPISODE_STEPS,
         # The expert's smoothing decides how imitable the demonstrations are (None: unsmoothed).
         "expert_max_accel": ControllerGains.max_accel,
