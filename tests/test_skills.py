@@ -305,6 +305,12 @@ def test_prior_skills_execute_in_the_kitchen(tmp_path, tiny_dataset):
     decoder.start(z)
     action = decoder.action(np.zeros(59), 0)
     assert action.shape == (9,) and np.all(np.abs(action) <= 1)
+    # The std scale widens the samples about the same mean (the same normal draws, times 3).
+    mean = decoder.sample_prior(np.zeros(59), np.random.default_rng(0), deterministic=True)
+    wide = decoder.sample_prior(np.zeros(59), np.random.default_rng(0), std_scale=3.0)
+    np.testing.assert_allclose(wide - mean, 3.0 * (z - mean), rtol=1e-4, atol=1e-6)
+    with pytest.raises(ValueError, match="prior_std_scale"):
+        rollout_prior_skills(env, decoder, seed=0, max_steps=25, prior_std_scale=0.0)
 
 
 def test_labels_given_by_a_person_are_read_from_the_store(tmp_path, tiny_dataset):

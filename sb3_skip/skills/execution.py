@@ -84,10 +84,16 @@ class SkillDecoder:
         return self.checkpoint.normalizer(th.as_tensor(obs, dtype=th.float32).reshape(1, -1))
 
     @th.no_grad()
-    def sample_prior(self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
-        """A skill z ~ p(z | s) for one observation (the mean if ``deterministic``)."""
+    def sample_prior(
+        self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False, std_scale: float = 1.0
+    ) -> np.ndarray:
+        """A skill z ~ p(z | s) for one observation (the mean if ``deterministic``).
+
+        ``std_scale`` multiplies the prior's std, as PriorSAC's ``prior_std_scale`` does for its warm-up.
+        """
         mean, log_std = self.model.prior(self._state(obs))
-        z = mean if deterministic else mean + log_std.exp() * th.as_tensor(rng.standard_normal(mean.shape), dtype=th.float32)
+        noise = th.as_tensor(rng.standard_normal(mean.shape), dtype=th.float32)
+        z = mean if deterministic else mean + std_scale * log_std.exp() * noise
         return z[0].numpy()
 
     @th.no_grad()
@@ -131,6 +137,7 @@ def rollout_prior_skills(
     max_steps: int = 280,
     deterministic: bool = False,
     reset_options: dict[str, Any] | None = None,
+    prior_std_scale: float = 1.0,
 ) -> PriorRolloutResult:
     """One episode of skills drawn from the learned prior, each executed for H steps (no RL).
 
@@ -143,7 +150,10 @@ def rollout_prior_skills(
     :param deterministic: use the prior's mean instead of samples
     :param reset_options: passed to ``env.reset``, e.g. ``{"qpos": ..., "qvel": ...}`` to start
         from a recorded state (subtasks already done there are not counted)
+    :param prior_std_scale: the prior's std times this (PriorSAC's ``prior_std_scale``)
     """
+    if not (math.isfinite(prior_std_scale) and prior_std_scale > 0):
+        raise ValueError(f"prior_std_scale must be a finite number > 0, got {prior_std_scale!r}.")
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed, options=reset_options)
     data = env.unwrapped.data
@@ -152,7 +162,7 @@ def rollout_prior_skills(
     completed: list[str] = []
     steps, ordered, terminated = 0, 0, False
     while steps < max_steps and not terminated:
-        decoder.start(decoder.sample_prior(obs, rng, deterministic))
+        decoder.start(decoder.sample_prior(obs, rng, deterministic, prior_std_scale))
         for k in range(decoder.horizon):
             obs, _, terminated, _, info = env.step(decoder.action(obs, k))
             steps += 1
