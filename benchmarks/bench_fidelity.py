@@ -192,6 +192,8 @@ def main() -> None:
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
+    if args.action_noise is not None and not 0 <= args.action_noise <= 1:  # also refuses nan
+        parser.error(f"--action-noise must be a standard deviation in [0, 1], got {args.action_noise}.")
     if args.action_noise is None:
         args.action_noise = dataset_action_noise(args.dataset) if args.dataset else DEMO_ACTION_NOISE
         if args.action_noise is None:
