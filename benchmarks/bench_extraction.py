@@ -3,7 +3,7 @@
 Usage:
   python benchmarks/bench_extraction.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
       [--episodes 50] [--heldout 30] [--workers 2] [--merge EARLIER.json ...] [--compare skip,none ...] \
-      [--out benchmarks/results/extraction.json]
+      [--fidelity-demos 20] [--action-noise 0.05] [--out benchmarks/results/extraction.json]
 
 Names of the form GROUP:RUN (e.g. ``skip:s1 skip:s2``, extractions with other seeds) are also
 summarised per group: the mean over its runs and the standard error across runs. ``--merge
@@ -38,6 +38,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark.stats import compare_runs  # noqa: E402
+from sb3_skip.cli.main import noise_std  # noqa: E402
 from sb3_skip.data import collect  # noqa: E402
 from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint, WindowSampler  # noqa: E402
@@ -48,9 +49,10 @@ HELDOUT_SEED = 12_345
 _CACHE: dict = {}
 
 
-def _heldout_job(index: int):
+def _heldout_job(job: tuple[int, float]):
+    index, action_noise = job
     th.set_num_threads(1)
-    return collect.expert_episode(HELDOUT_SEED, index)
+    return collect.expert_episode(HELDOUT_SEED, index, action_noise=action_noise)
 
 
 def _behaviour_job(args: tuple[str, str, int]) -> dict:
@@ -108,11 +110,17 @@ def main() -> None:
         default=0,
         help="also measure skill fidelity of the new --skills on this many fresh demonstrations per subtask",
     )
+    parser.add_argument(
+        "--action-noise",
+        type=noise_std,
+        default=collect.DEMO_ACTION_NOISE,
+        help="the held-out demonstrations' action noise: the training dataset's (default: 0.05)",
+    )
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
-    summary, rollouts = merged_results(args.merge, args.episodes, args.heldout)
+    summary, rollouts = merged_results(args.merge, args.episodes, args.heldout, args.action_noise)
     skills = dict(pair.split("=", 1) for pair in args.skills)
     if set(skills) & set(summary):
         parser.error(f"{', '.join(sorted(set(skills) & set(summary)))} is already in a --merge file: choose another name.")
@@ -130,7 +138,7 @@ def main() -> None:
     if args.fidelity_demos and skills:
         from bench_fidelity import evaluate_fidelity, print_fidelity
 
-        fidelity, floor = evaluate_fidelity(skills, args.fidelity_demos, 0, args.workers)
+        fidelity, floor = evaluate_fidelity(skills, args.fidelity_demos, 0, args.workers, args.action_noise)
         print()
         print_fidelity(fidelity, floor)
         fidelity = {"results": fidelity, "noise_floor": floor}
@@ -150,7 +158,7 @@ def main() -> None:
             )
 
 
-def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict, list]:
+def merged_results(paths: list[str], episodes: int, heldout: int, action_noise: float) -> tuple[dict, list]:
     """The summaries and rollouts of earlier runs of this script (same episodes and held-out demos)."""
     summary, rollouts = {}, []
     for spec in paths:
@@ -158,10 +166,12 @@ def merged_results(paths: list[str], episodes: int, heldout: int) -> tuple[dict,
         rename = dict(pair.split("=", 1) for pair in renames.split(",") if pair)
         with open(path) as f:
             earlier = _renamed(json.load(f), rename)
-        if (earlier["args"]["episodes"], earlier["args"]["heldout"]) != (episodes, heldout):
+        # Files written before --action-noise existed all used DEMO_ACTION_NOISE's 0.05.
+        used = (earlier["args"]["episodes"], earlier["args"]["heldout"], earlier["args"].get("action_noise", 0.05))
+        if used != (episodes, heldout, action_noise):
             raise SystemExit(
-                f"{path} used --episodes {earlier['args']['episodes']} --heldout {earlier['args']['heldout']}; "
-                f"merge only results of --episodes {episodes} --heldout {heldout}."
+                f"{path} used --episodes {used[0]} --heldout {used[1]} --action-noise {used[2]}; "
+                f"merge only results of --episodes {episodes} --heldout {heldout} --action-noise {action_noise}."
             )
         twice = sorted(set(summary) & set(earlier["summary"]))
         if twice:
@@ -187,7 +197,7 @@ def evaluate(skills: dict[str, str], args: argparse.Namespace) -> tuple[dict, li
     """(a) and (b) for each named checkpoint."""
     start = time.perf_counter()
     with mp.get_context("fork").Pool(args.workers) as pool:
-        heldout = [r for r in pool.map(_heldout_job, range(args.heldout)) if r is not None]
+        heldout = [r for r in pool.map(_heldout_job, [(i, args.action_noise) for i in range(args.heldout)]) if r is not None]
         sampler = WindowSampler(heldout, horizon=10)
         jobs = [(name, path, 1_000 + seed) for name, path in skills.items() for seed in range(args.episodes)]
         rollouts = pool.map(_behaviour_job, jobs, chunksize=1)

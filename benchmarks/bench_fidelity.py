@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark import fidelity  # noqa: E402
+from sb3_skip.cli.main import noise_std  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
@@ -182,7 +183,7 @@ def main() -> None:
     parser.add_argument("--dataset", default=None, help="training dataset whose seeds the demonstrations must avoid")
     parser.add_argument(
         "--action-noise",
-        type=float,
+        type=noise_std,
         default=None,
         help="the demonstrations' action noise (default: --dataset's demo_action_noise, else DEMO_ACTION_NOISE)",
     )
@@ -192,8 +193,6 @@ def main() -> None:
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
-    if args.action_noise is not None and not 0 <= args.action_noise <= 1:  # also refuses nan
-        parser.error(f"--action-noise must be a standard deviation in [0, 1], got {args.action_noise}.")
     if args.action_noise is None:
         args.action_noise = dataset_action_noise(args.dataset) if args.dataset else DEMO_ACTION_NOISE
         if args.action_noise is None:

@@ -1,6 +1,7 @@
 """Where does the one-skill error's tail come from? Window features of the tail against the rest.
 
 Usage: python benchmarks/fidelity_tails.py [--skills SKILLS.pt] [--demos 8] [--subtasks kettle "light switch" ...]
+       [--action-noise 0.05]
 
 For fresh demonstrations of each subtask (the fidelity benchmark's, ``sb3_skip.benchmark.fidelity``),
 every full window's one-skill end-effector error is set beside the window's features: how far the
@@ -21,17 +22,21 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark import fidelity  # noqa: E402
+from sb3_skip.cli.main import noise_std  # noqa: E402
+from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
 from sb3_skip.skills.defaults import default_skills_path  # noqa: E402
 from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
 
 
-def window_rows(decoder: SkillDecoder, env: KitchenTaskEnv, subtask: str, demos: int) -> list[tuple[float, ...]]:
+def window_rows(
+    decoder: SkillDecoder, env: KitchenTaskEnv, subtask: str, demos: int, action_noise: float = DEMO_ACTION_NOISE
+) -> list[tuple[float, ...]]:
     """(error, hand travel, largest command jump, saturated share, position in demo) per full window."""
     rows = []
     horizon = decoder.horizon
-    for demo in fidelity.fresh_demonstrations(env, subtask, demos):
+    for demo in fidelity.fresh_demonstrations(env, subtask, demos, action_noise):
         errors, _ = fidelity.one_skill_errors(env, decoder, demo)
         for i, start in enumerate(fidelity.full_windows(demo, horizon)):
             arm = demo.actions[start : start + horizon, :7]
@@ -53,11 +58,17 @@ def main() -> None:
     parser.add_argument("--skills", default=None, help="skill checkpoint (default: the embedded one)")
     parser.add_argument("--demos", type=int, default=8, help="fresh demonstrations per subtask")
     parser.add_argument("--subtasks", nargs="+", default=["kettle", "light switch", "bottom burner", "microwave"])
+    parser.add_argument(
+        "--action-noise",
+        type=noise_std,
+        default=DEMO_ACTION_NOISE,
+        help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
     decoder = SkillDecoder(SkillCheckpoint.load(args.skills or default_skills_path()))
     env = KitchenTaskEnv(SUBTASKS)
-    per_subtask = {s: np.asarray(window_rows(decoder, env, s, args.demos)) for s in args.subtasks}
+    per_subtask = {s: np.asarray(window_rows(decoder, env, s, args.demos, args.action_noise)) for s in args.subtasks}
     data = np.concatenate(list(per_subtask.values()))
     error, moved = data[:, 0], data[:, 1]
     print(f"{len(error)} windows; error median {100 * np.median(error):.2f} cm, 90th {100 * np.quantile(error, 0.9):.2f} cm")

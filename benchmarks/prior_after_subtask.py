@@ -1,9 +1,9 @@
 """Which subtasks does the learned prior do next, from where a demonstration of one subtask ends?
 
 Usage: python benchmarks/prior_after_subtask.py [--skills SKILLS.pt] [--after microwave] [--episodes 30] [--steps 100]
-       [--prior-std-scale 1.0]
+       [--prior-std-scale 1.0] [--action-noise 0.05]
 
-For each episode, a fresh scripted demonstration of ``--after`` (the dataset's action noise, seeds 5000 + i)
+For each episode, a fresh scripted demonstration of ``--after`` (the dataset's action noise, ``--action-noise``; seeds 5000 + i)
 is run to its end (the arm let go and backed off); from that state, skills sampled from the learned
 prior run for ``--steps`` env steps (no RL). Printed: how many episodes did each other subtask. A
 task's second subtask can only be learned if exploration from there meets it (task mk: the kettle
@@ -20,6 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch as th  # noqa: E402
 
+from sb3_skip.cli.main import noise_std  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.experts import rollout_expert  # noqa: E402
@@ -29,10 +30,16 @@ from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills  # noqa
 
 
 def subtasks_after(
-    decoder: SkillDecoder, env: KitchenTaskEnv, after: str, seed: int, steps: int, prior_std_scale: float = 1.0
+    decoder: SkillDecoder,
+    env: KitchenTaskEnv,
+    after: str,
+    seed: int,
+    steps: int,
+    prior_std_scale: float = 1.0,
+    action_noise: float = DEMO_ACTION_NOISE,
 ) -> set[str]:
     """The subtasks that prior-sampled skills complete from the end of a demonstration of ``after``."""
-    demo = rollout_expert(env, [after], seed, action_noise=DEMO_ACTION_NOISE)
+    demo = rollout_expert(env, [after], seed, action_noise=action_noise)
     if after not in demo.subtasks_completed:
         raise RuntimeError(f"The demonstration of {after!r} with seed {seed} failed; pick other seeds.")
     end = {"qpos": demo.qpos[-1], "qvel": demo.qvel[-1]}
@@ -50,13 +57,19 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--steps", type=int, default=100, help="env steps of prior skills per episode")
     parser.add_argument("--prior-std-scale", type=float, default=1.0, help="the prior's std times this (PriorSAC's)")
+    parser.add_argument(
+        "--action-noise",
+        type=noise_std,
+        default=DEMO_ACTION_NOISE,
+        help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
+    )
     args = parser.parse_args()
     th.set_num_threads(1)
     decoder = SkillDecoder(SkillCheckpoint.load(args.skills or default_skills_path()))
     env = KitchenTaskEnv(SUBTASKS)
     counts: Counter[str] = Counter()
     for i in range(args.episodes):
-        counts.update(subtasks_after(decoder, env, args.after, 5000 + i, args.steps, args.prior_std_scale))
+        counts.update(subtasks_after(decoder, env, args.after, 5000 + i, args.steps, args.prior_std_scale, args.action_noise))
     scale = f" (the prior's std x{args.prior_std_scale:g})" if args.prior_std_scale != 1.0 else ""
     print(f"{args.episodes} episodes of {args.steps} prior steps{scale} from the end of a {args.after} demonstration:")
     for subtask in SUBTASKS:

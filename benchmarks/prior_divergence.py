@@ -2,6 +2,7 @@
 
 Usage:
   python benchmarks/prior_divergence.py NAME=SKILLS.pt [NAME=SKILLS.pt ...] [--demos 8] [--out FILE.txt]
+      [--action-noise 0.05]
 
 Prior-regularised SAC keeps its divergence from the learned prior near ``target_divergence``
 (``zoo_configs/sac.yml``). A skill that does what a demonstration did lies about
@@ -26,7 +27,9 @@ import numpy as np
 import torch as th
 
 from sb3_skip.benchmark import fidelity
+from sb3_skip.cli.main import noise_std
 from sb3_skip.common.atomic import atomic_write_bytes
+from sb3_skip.data.collect import DEMO_ACTION_NOISE
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv
 from sb3_skip.skills import SkillCheckpoint
@@ -76,6 +79,12 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=8, help="fresh demonstrations per subtask")
     parser.add_argument("--subtasks", nargs="+", default=list(SUBTASKS), help="subtasks to demonstrate")
     parser.add_argument("--out", type=Path, help="also write the table here")
+    parser.add_argument(
+        "--action-noise",
+        type=noise_std,
+        default=DEMO_ACTION_NOISE,
+        help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
+    )
     args = parser.parse_args()
     skills = {}
     for item in args.skills:
@@ -84,7 +93,7 @@ def main() -> None:
             raise SystemExit(f"{item!r}: pass NAME=PATH with an existing skill checkpoint.")
         skills[name] = path
     env = KitchenTaskEnv(SUBTASKS)
-    demos = {subtask: fidelity.fresh_demonstrations(env, subtask, args.demos) for subtask in args.subtasks}
+    demos = {subtask: fidelity.fresh_demonstrations(env, subtask, args.demos, args.action_noise) for subtask in args.subtasks}
     table = report(skills, demos)
     print(table, end="")
     if args.out:

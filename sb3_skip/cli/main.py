@@ -38,7 +38,8 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _noise_std(text: str) -> float:
+def noise_std(text: str) -> float:
+    """argparse type of an action noise's standard deviation (also the benchmark scripts')."""
     value = float(text)
     if not 0 <= value <= 1:  # also refuses nan
         raise argparse.ArgumentTypeError(f"must be a standard deviation in [0, 1] (actions lie in [-1, 1]), got {text}")
@@ -105,7 +106,7 @@ def _add_collect(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="base random seed")
     parser.add_argument(
         "--demo-noise",
-        type=_noise_std,
+        type=noise_std,
         default=argparse.SUPPRESS,  # the library's default (DEMO_ACTION_NOISE), not imported here
         metavar="STD",
         help="standard deviation of the Gaussian noise on the expert's actions, recorded in the dataset's "
