@@ -64,6 +64,8 @@ def main() -> None:
         help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
     )
     args = parser.parse_args()
+    if not args.prior_std_scale > 0:  # also refuses nan
+        parser.error(f"--prior-std-scale must be > 0, got {args.prior_std_scale}")
     th.set_num_threads(1)
     decoder = SkillDecoder(SkillCheckpoint.load(args.skills or default_skills_path()))
     env = KitchenTaskEnv(SUBTASKS)

@@ -92,9 +92,10 @@ class SkillDecoder:
         ``std_scale`` multiplies the prior's std, as PriorSAC's ``prior_std_scale`` does for its warm-up.
         """
         mean, log_std = self.model.prior(self._state(obs))
+        if deterministic:
+            return mean[0].numpy()
         noise = th.as_tensor(rng.standard_normal(mean.shape), dtype=th.float32)
-        z = mean if deterministic else mean + std_scale * log_std.exp() * noise
-        return z[0].numpy()
+        return (mean + std_scale * log_std.exp() * noise)[0].numpy()
 
     @th.no_grad()
     def start(self, z: np.ndarray) -> None:
