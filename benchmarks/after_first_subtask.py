@@ -29,7 +29,6 @@ def run_episode(model, env, seed: int, deterministic: bool) -> tuple[list[float]
     """Divergences before / after the first subtask, the other subtasks done after it, and its skill step."""
     obs, _ = env.reset(seed=seed)
     data = env.unwrapped.data
-    at_start = set(subtasks_done(data.qpos))
     before, after, later, first_at = [], [], set(), None
     done, step = False, 0
     while not done:
@@ -44,7 +43,7 @@ def run_episode(model, env, seed: int, deterministic: bool) -> tuple[list[float]
         elif first_at is not None:
             later |= set(subtasks_done(data.qpos)) - at_first
         done = terminated or truncated
-    return before, after, later - at_start, first_at
+    return before, after, later, first_at
 
 
 def main() -> None:

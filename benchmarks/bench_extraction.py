@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark.stats import compare_runs  # noqa: E402
-from sb3_skip.cli.main import noise_std  # noqa: E402
+from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
 from sb3_skip.data import collect  # noqa: E402
 from sb3_skip.envs import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint, WindowSampler  # noqa: E402
@@ -110,12 +110,7 @@ def main() -> None:
         default=0,
         help="also measure skill fidelity of the new --skills on this many fresh demonstrations per subtask",
     )
-    parser.add_argument(
-        "--action-noise",
-        type=noise_std,
-        default=collect.DEMO_ACTION_NOISE,
-        help="the held-out demonstrations' action noise: the training dataset's (default: 0.05)",
-    )
+    add_action_noise_argument(parser, collect.DEMO_ACTION_NOISE)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     if not args.skills and not args.merge:

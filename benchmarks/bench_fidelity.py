@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark import fidelity  # noqa: E402
-from sb3_skip.cli.main import noise_std  # noqa: E402
+from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
@@ -181,11 +181,8 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=20, help="fresh demonstrations per subtask")
     parser.add_argument("--episodes", type=int, default=50, help="prior-rollout episodes per task (0: skip (c))")
     parser.add_argument("--dataset", default=None, help="training dataset whose seeds the demonstrations must avoid")
-    parser.add_argument(
-        "--action-noise",
-        type=noise_std,
-        default=None,
-        help="the demonstrations' action noise (default: --dataset's demo_action_noise, else DEMO_ACTION_NOISE)",
+    add_action_noise_argument(
+        parser, None, help="the demonstrations' action noise (default: --dataset's demo_action_noise, else DEMO_ACTION_NOISE)"
     )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark import fidelity  # noqa: E402
-from sb3_skip.cli.main import noise_std  # noqa: E402
+from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
@@ -58,12 +58,7 @@ def main() -> None:
     parser.add_argument("--skills", default=None, help="skill checkpoint (default: the embedded one)")
     parser.add_argument("--demos", type=int, default=8, help="fresh demonstrations per subtask")
     parser.add_argument("--subtasks", nargs="+", default=["kettle", "light switch", "bottom burner", "microwave"])
-    parser.add_argument(
-        "--action-noise",
-        type=noise_std,
-        default=DEMO_ACTION_NOISE,
-        help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
-    )
+    add_action_noise_argument(parser, DEMO_ACTION_NOISE)
     args = parser.parse_args()
     th.set_num_threads(1)
     decoder = SkillDecoder(SkillCheckpoint.load(args.skills or default_skills_path()))

@@ -20,7 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch as th  # noqa: E402
 
-from sb3_skip.cli.main import noise_std  # noqa: E402
+from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.experts import rollout_expert  # noqa: E402
@@ -57,12 +57,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--steps", type=int, default=100, help="env steps of prior skills per episode")
     parser.add_argument("--prior-std-scale", type=float, default=1.0, help="the prior's std times this (PriorSAC's)")
-    parser.add_argument(
-        "--action-noise",
-        type=noise_std,
-        default=DEMO_ACTION_NOISE,
-        help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
-    )
+    add_action_noise_argument(parser, DEMO_ACTION_NOISE)
     args = parser.parse_args()
     if not args.prior_std_scale > 0:  # also refuses nan
         parser.error(f"--prior-std-scale must be > 0, got {args.prior_std_scale}")

@@ -27,7 +27,7 @@ import numpy as np
 import torch as th
 
 from sb3_skip.benchmark import fidelity
-from sb3_skip.cli.main import noise_std
+from sb3_skip.common.arguments import add_action_noise_argument
 from sb3_skip.common.atomic import atomic_write_bytes
 from sb3_skip.data.collect import DEMO_ACTION_NOISE
 from sb3_skip.envs.episode import EpisodeRecord
@@ -79,12 +79,7 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=8, help="fresh demonstrations per subtask")
     parser.add_argument("--subtasks", nargs="+", default=list(SUBTASKS), help="subtasks to demonstrate")
     parser.add_argument("--out", type=Path, help="also write the table here")
-    parser.add_argument(
-        "--action-noise",
-        type=noise_std,
-        default=DEMO_ACTION_NOISE,
-        help="the demonstrations' action noise: the training dataset's (default: 0.05, DEMO_ACTION_NOISE)",
-    )
+    add_action_noise_argument(parser, DEMO_ACTION_NOISE)
     args = parser.parse_args()
     skills = {}
     for item in args.skills:

@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sb3_skip import __version__  # noqa: E402
+from sb3_skip.common.arguments import noise_std  # noqa: E402
 
 #: Library errors caused by the user's input: printed as ``error: ...`` with exit code 2.
 USER_ERRORS = (ValueError, FileExistsError, FileNotFoundError)
@@ -35,14 +36,6 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def noise_std(text: str) -> float:
-    """argparse type of an action noise's standard deviation (also the benchmark scripts')."""
-    value = float(text)
-    if not 0 <= value <= 1:  # also refuses nan
-        raise argparse.ArgumentTypeError(f"must be a standard deviation in [0, 1] (actions lie in [-1, 1]), got {text}")
     return value
 
 

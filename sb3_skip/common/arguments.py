@@ -1,0 +1,27 @@
+"""Command-line argument types shared by ``sb3-skip`` and the benchmark scripts (argparse only, no torch)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def noise_std(text: str) -> float:
+    """argparse type of an action noise's standard deviation: a number in [0, 1]."""
+    value = float(text)
+    if not 0 <= value <= 1:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be a standard deviation in [0, 1] (actions lie in [-1, 1]), got {text}")
+    return value
+
+
+def add_action_noise_argument(
+    parser: argparse.ArgumentParser,
+    default: float | None,
+    help: str = "the demonstrations' action noise: the training dataset's (default: %(default)s)",
+) -> None:
+    """``--action-noise``: the Gaussian noise on the scripted expert's actions in fresh demonstrations.
+
+    :param parser: the script's parser
+    :param default: the noise when the option is not given (``DEMO_ACTION_NOISE``, or ``None`` to decide later)
+    :param help: the option's help text
+    """
+    parser.add_argument("--action-noise", type=noise_std, default=default, help=help)
