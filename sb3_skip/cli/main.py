@@ -105,6 +105,14 @@ def _add_collect(subparsers: argparse._SubParsersAction) -> None:
         help="standard deviation of the Gaussian noise on the expert's actions, recorded in the dataset's "
         "metadata (default: 0.05, sb3_skip.data.collect.DEMO_ACTION_NOISE)",
     )
+    parser.add_argument(
+        "--ordering",
+        choices=("uniform", "chained"),
+        default="uniform",
+        help="order of each demonstration's subtasks after the first: uniform, or chained, where each "
+        "subtask's successor in the evaluation tasks is 5 times as likely as each other one "
+        "(sb3_skip.experts.expert.CHAINED_SUCCESSOR_WEIGHTS)",
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     parser.set_defaults(func=_run_collect)
 
@@ -120,6 +128,7 @@ def _run_collect(args: argparse.Namespace) -> int:
         workers=args.workers,
         seed=args.seed,
         overwrite=args.overwrite,
+        ordering=args.ordering,
         **({"demo_noise": args.demo_noise} if "demo_noise" in args else {}),
     )
     metadata = read_metadata(path)

@@ -48,7 +48,11 @@ def _worker_env() -> KitchenTaskEnv:
 
 
 def expert_episode(
-    seed: int, index: int, lengths: Sequence[int] = (3, 4), action_noise: float = DEMO_ACTION_NOISE
+    seed: int,
+    index: int,
+    lengths: Sequence[int] = (3, 4),
+    action_noise: float = DEMO_ACTION_NOISE,
+    ordering: str = "uniform",
 ) -> EpisodeRecord | None:
     """One completed scripted demonstration of a random ordered combination of subtasks.
 
@@ -56,14 +60,18 @@ def expert_episode(
     :param index: which demonstration
     :param lengths: allowed numbers of subtasks per demonstration
     :param action_noise: standard deviation of the Gaussian noise added to the expert's actions
+    :param ordering: how the subtasks after the first are ordered, a key of
+        :data:`~sb3_skip.experts.expert.SUBTASK_ORDERINGS`
     :return: the first attempt that completed all its subtasks, or ``None``
     """
-    from sb3_skip.experts import rollout_expert, sample_subtask_sequence
+    from sb3_skip.experts import SUBTASK_ORDERINGS, rollout_expert, sample_subtask_sequence
 
     env = _worker_env()
+    successors = SUBTASK_ORDERINGS[ordering]
     for attempt in range(MAX_DEMO_ATTEMPTS):
         episode_seed = _episode_seed(seed, 0, index, attempt)
-        subtasks = sample_subtask_sequence(np.random.default_rng(episode_seed), lengths=lengths)
+        rng = np.random.default_rng(episode_seed)
+        subtasks = sample_subtask_sequence(rng, lengths=lengths, successor_weights=successors)
         record = rollout_expert(
             env,
             subtasks,
@@ -96,9 +104,9 @@ def random_episode(seed: int, index: int, start_qpos: np.ndarray, steps: int | N
     return recorder.record("random", episode_seed)
 
 
-def _expert_job(args: tuple[int, int, float]) -> tuple[int, EpisodeRecord | None]:
-    seed, index, action_noise = args
-    return index, expert_episode(seed, index, action_noise=action_noise)
+def _expert_job(args: tuple[int, int, float, str]) -> tuple[int, EpisodeRecord | None]:
+    seed, index, action_noise, ordering = args
+    return index, expert_episode(seed, index, action_noise=action_noise, ordering=ordering)
 
 
 def _random_job(args: tuple[int, int, np.ndarray]) -> tuple[int, EpisodeRecord]:
@@ -130,6 +138,7 @@ def collect_episodes(
     seed: int = 0,
     progress: bool = True,
     demo_noise: float = DEMO_ACTION_NOISE,
+    ordering: str = "uniform",
 ) -> list[EpisodeRecord]:
     """Generate the expert demonstrations, then the random trajectories started from their states.
 
@@ -139,15 +148,23 @@ def collect_episodes(
     :param seed: seed of the whole collection
     :param progress: show progress bars
     :param demo_noise: standard deviation of the action noise in the expert demonstrations
+    :param ordering: how each demonstration orders its subtasks after the first: ``uniform``, or
+        ``chained`` (:data:`~sb3_skip.experts.expert.CHAINED_SUCCESSOR_WEIGHTS`)
     :return: expert episodes first, then random ones, each in index order
     """
+    from sb3_skip.experts import SUBTASK_ORDERINGS
+
+    if ordering not in SUBTASK_ORDERINGS:
+        raise ValueError(f"Unknown subtask ordering {ordering!r}; choose one of {sorted(SUBTASK_ORDERINGS)}.")
     if not (math.isfinite(demo_noise) and 0 <= demo_noise <= 1):
         raise ValueError(f"The demonstrations' action noise must be a standard deviation in [0, 1], got {demo_noise}.")
     if n_expert < 1 and n_random > 0:
         raise ValueError("Random trajectories start from expert states: collect at least one expert demonstration.")
     if n_expert < 0 or n_random < 0 or workers < 1:
         raise ValueError(f"Counts must be >= 0 and workers >= 1, got expert={n_expert}, random={n_random}, workers={workers}.")
-    experts = _run_jobs(_expert_job, [(seed, i, demo_noise) for i in range(n_expert)], workers, "expert demos", progress)
+    experts = _run_jobs(
+        _expert_job, [(seed, i, demo_noise, ordering) for i in range(n_expert)], workers, "expert demos", progress
+    )
     failed = [i for i, record in experts.items() if record is None]
     if failed:
         raise RuntimeError(
@@ -172,6 +189,7 @@ def collect_dataset(
     overwrite: bool = False,
     progress: bool = True,
     demo_noise: float = DEMO_ACTION_NOISE,
+    ordering: str = "uniform",
 ) -> Path:
     """Collect the noisy offline dataset and write it as a local Minari dataset.
 
@@ -184,21 +202,29 @@ def collect_dataset(
     :param progress: show progress bars
     :param demo_noise: standard deviation of the action noise in the expert demonstrations (recorded in
         the metadata as ``demo_action_noise``; the fidelity benchmark's demonstrations use it)
+    :param ordering: how each demonstration orders its subtasks after the first (``uniform`` or
+        ``chained``; recorded in the metadata as ``subtask_ordering``)
     :return: the dataset folder
     """
     from sb3_skip.data.dataset import dataset_id_from_path, write_dataset
-    from sb3_skip.experts import ControllerGains
+    from sb3_skip.experts import SUBTASK_ORDERINGS, ControllerGains
 
     # Fail before minutes of collection, not after.
     dataset_id_from_path(out)
+    if ordering not in SUBTASK_ORDERINGS:
+        raise ValueError(f"Unknown subtask ordering {ordering!r}; choose one of {sorted(SUBTASK_ORDERINGS)}.")
     if Path(out).exists() and not overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite to replace it.")
-    records = collect_episodes(n_expert, n_random, workers=workers, seed=seed, progress=progress, demo_noise=demo_noise)
+    records = collect_episodes(
+        n_expert, n_random, workers=workers, seed=seed, progress=progress, demo_noise=demo_noise, ordering=ordering
+    )
     metadata = {
         "n_expert": n_expert,
         "n_random": n_random,
         "seed": seed,
         "demo_action_noise": demo_noise,
+        "subtask_ordering": ordering,
+        "successor_weights": SUBTASK_ORDERINGS[ordering],
         "random_episode_steps": RANDOM_EPISODE_STEPS,
         # The expert's smoothing decides how imitable the demonstrations are (None: unsmoothed).
         "expert_max_accel": ControllerGains.max_accel,

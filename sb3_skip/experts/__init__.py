@@ -2,7 +2,9 @@
 
 from sb3_skip.experts.expert import (
     BLOCKED_ORDERS,
+    CHAINED_SUCCESSOR_WEIGHTS,
     HELD_OUT_SEQUENCES,
+    SUBTASK_ORDERINGS,
     ScriptedExpert,
     contains_sequence,
     rollout_expert,
@@ -14,8 +16,10 @@ from sb3_skip.experts.recipes import RECIPES
 
 __all__ = [
     "BLOCKED_ORDERS",
+    "CHAINED_SUCCESSOR_WEIGHTS",
     "HELD_OUT_SEQUENCES",
     "RECIPES",
+    "SUBTASK_ORDERINGS",
     "ArmController",
     "ControllerGains",
     "UNSMOOTHED_GAINS",

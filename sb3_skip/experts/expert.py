@@ -45,16 +45,77 @@ FIRST_SUBTASK_WEIGHTS: dict[str, float] = {
     "hinge cabinet": 0.04,
 }
 
+#: Successor weights of the ``chained`` ordering (``sb3-skip collect --ordering chained``): after each
+#: key, the subtask named inside is this many times as likely as each other remaining one (so 5 of 6
+#: remaining: one half). They are the transitions the evaluation tasks chain (microwave -> kettle,
+#: kettle -> bottom burner, bottom burner -> slide cabinet): D4RL's teleoperated kitchen play, which
+#: SkiP learned from, is ordered like this, while a uniform order makes any one successor 1 in 6.
+#: :data:`HELD_OUT_SEQUENCES` still hold: no demonstration does mkb or kbc whole.
+CHAINED_SUCCESSOR_WEIGHTS: dict[str, dict[str, float]] = {
+    "microwave": {"kettle": 5.0},
+    "kettle": {"bottom burner": 5.0},
+    "bottom burner": {"slide cabinet": 5.0},
+}
+
+#: Named orderings of the demonstrations' subtasks after the first (``None``: uniform).
+SUBTASK_ORDERINGS: dict[str, dict[str, dict[str, float]] | None] = {
+    "uniform": None,
+    "chained": CHAINED_SUCCESSOR_WEIGHTS,
+}
+
+
+def _validate_weights(weights: Mapping[str, float], what: str) -> None:
+    unknown = set(weights) - set(SUBTASKS)
+    if unknown:
+        raise ValueError(f"Unknown subtasks in {what}: {sorted(unknown)}. Valid subtasks: {list(SUBTASKS)}")
+    bad = {name: w for name, w in weights.items() if not (np.isfinite(w) and w >= 0)}
+    if bad:
+        raise ValueError(f"Weights in {what} must be finite and >= 0, got {bad}.")
+
+
+def _allowed(seq: Sequence[str], held_out: Sequence[Sequence[str]]) -> bool:
+    """Whether an ordered list avoids every held-out sequence and every blocked order."""
+    blocked = any(a in seq and b in seq and seq.index(a) < seq.index(b) for a, b in BLOCKED_ORDERS)
+    return not blocked and not any(contains_sequence(seq, h) for h in held_out)
+
+
+def _draw_rest(
+    rng: np.random.Generator,
+    first: int,
+    n: int,
+    successor_weights: Mapping[str, Mapping[str, float]],
+    held_out: Sequence[Sequence[str]],
+) -> list[int]:
+    """Draw ``n`` further distinct subtasks one by one, each weighted by its predecessor's successors.
+
+    A candidate that would complete a held-out sequence or a blocked order is left out of that draw,
+    so the preferred successors keep their weight (rejecting whole sequences would halve it).
+    """
+    chosen = [first]
+    for _ in range(n):
+        names = [SUBTASKS[i] for i in chosen]
+        remaining = [i for i in range(len(SUBTASKS)) if i not in chosen and _allowed([*names, SUBTASKS[i]], held_out)]
+        if not remaining:
+            break
+        preferred = successor_weights.get(names[-1], {})
+        w = np.array([float(preferred.get(SUBTASKS[i], 1.0)) for i in remaining])
+        if w.sum() <= 0:
+            w = np.ones(len(remaining))
+        chosen.append(remaining[int(rng.choice(len(remaining), p=w / w.sum()))])
+    return chosen[1:]
+
 
 def sample_subtask_sequence(
     rng: np.random.Generator,
     lengths: Sequence[int] = (3, 4),
     held_out: Sequence[Sequence[str]] = HELD_OUT_SEQUENCES,
     first_weights: Mapping[str, float] | None = FIRST_SUBTASK_WEIGHTS,
+    successor_weights: Mapping[str, Mapping[str, float]] | None = None,
 ) -> list[str]:
     """Draw an ordered combination of distinct subtasks that contains no held-out sequence.
 
-    The first subtask is drawn from ``first_weights``, the others uniformly in random order.
+    The first subtask is drawn from ``first_weights``, the others uniformly in random order, or, with
+    ``successor_weights``, one by one, each weighted by the subtask before it.
     Orders in :data:`BLOCKED_ORDERS` (physically obstructed) are never drawn.
 
     :param rng: random generator
@@ -62,23 +123,29 @@ def sample_subtask_sequence(
     :param held_out: consecutive sequences a demonstration must not perform
     :param first_weights: relative probability of each subtask coming first (missing ones: 0);
         ``None`` draws the first subtask uniformly too
+    :param successor_weights: for a subtask, the relative weight of each subtask coming right after it
+        (missing ones: 1), e.g. :data:`CHAINED_SUCCESSOR_WEIGHTS`; ``None``: uniform, the draw of
+        datasets collected before 2026-12-17's ``--ordering`` (the same random stream)
     """
     if first_weights is None:
         first_weights = {name: 1.0 for name in SUBTASKS}
-    unknown = set(first_weights) - set(SUBTASKS)
-    if unknown:
-        raise ValueError(f"Unknown subtasks in first_weights: {sorted(unknown)}. Valid subtasks: {list(SUBTASKS)}")
-    p = np.array([max(float(first_weights.get(name, 0.0)), 0.0) for name in SUBTASKS])
+    _validate_weights(first_weights, "first_weights")
+    for name, weights in (successor_weights or {}).items():
+        _validate_weights({name: 1.0}, "successor_weights")
+        _validate_weights(weights, f"successor_weights[{name!r}]")
+    p = np.array([float(first_weights.get(name, 0.0)) for name in SUBTASKS])
     if p.sum() <= 0:
         raise ValueError("first_weights must give at least one subtask a positive weight.")
     p /= p.sum()
     for _ in range(1000):
         n = int(rng.choice(lengths))
         first = int(rng.choice(len(SUBTASKS), p=p))
-        rest = [i for i in rng.permutation(len(SUBTASKS)) if i != first][: n - 1]
+        if successor_weights is None:
+            rest = [i for i in rng.permutation(len(SUBTASKS)) if i != first][: n - 1]
+        else:
+            rest = _draw_rest(rng, first, n - 1, successor_weights, held_out)
         seq = [SUBTASKS[i] for i in (first, *rest)]
-        blocked = any(a in seq and b in seq and seq.index(a) < seq.index(b) for a, b in BLOCKED_ORDERS)
-        if not blocked and not any(contains_sequence(seq, h) for h in held_out):
+        if len(seq) == n and _allowed(seq, held_out):
             return seq
     raise RuntimeError("Could not draw a subtask sequence that avoids the held-out sequences.")
 
