@@ -6,6 +6,7 @@ import pytest
 from sb3_skip.envs import SUBTASKS, KitchenTaskEnv
 from sb3_skip.experts import (
     BLOCKED_ORDERS,
+    CHAINED_SUCCESSOR_WEIGHTS,
     HELD_OUT_SEQUENCES,
     ExpertStyle,
     contains_sequence,
@@ -115,6 +116,45 @@ def test_first_subtask_weights():
     with pytest.raises(ValueError, match="Valid subtasks"):
         sample_subtask_sequence(rng, first_weights={"oven": 1.0})
 
+
+
+def _successor_share(sequences, a, b):
+    pairs = [(x, y) for s in sequences for x, y in zip(s, s[1:]) if x == a]
+    return sum(y == b for _, y in pairs) / len(pairs)
+
+
+def test_chained_ordering_favours_the_evaluation_transitions():
+    rng = np.random.default_rng(0)
+    uniform = [sample_subtask_sequence(rng) for _ in range(3000)]
+    chained = [sample_subtask_sequence(rng, successor_weights=CHAINED_SUCCESSOR_WEIGHTS) for _ in range(3000)]
+    # Uniform: about 1 in 6 after the microwave; chained: about half (5 of 10 when six remain).
+    assert _successor_share(uniform, "microwave", "kettle") < 0.2
+    assert 0.38 < _successor_share(chained, "microwave", "kettle") < 0.52
+    for a, b in (("kettle", "bottom burner"), ("bottom burner", "slide cabinet")):
+        assert _successor_share(chained, a, b) > 1.3 * _successor_share(uniform, a, b)
+    # The held-out sequences and blocked orders hold, the first subtask's weights too.
+    assert not any(contains_sequence(s, held) for s in chained for held in HELD_OUT_SEQUENCES)
+    for a, b in BLOCKED_ORDERS:
+        assert not any(a in s and b in s and s.index(a) < s.index(b) for s in chained)
+    assert {len(s) for s in chained} == {3, 4} and all(len(set(s)) == len(s) for s in chained)
+    assert 0.38 < [s[0] for s in chained].count("microwave") / len(chained) < 0.52
+    # No successor weights: the draws of datasets collected before the option (the same stream).
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    assert [sample_subtask_sequence(a) for _ in range(50)] == [
+        sample_subtask_sequence(b, successor_weights=None) for _ in range(50)
+    ]
+
+
+def test_bad_subtask_weights_are_refused():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="Valid subtasks"):
+        sample_subtask_sequence(rng, successor_weights={"microwave": {"oven": 2.0}})
+    with pytest.raises(ValueError, match="Valid subtasks"):
+        sample_subtask_sequence(rng, successor_weights={"oven": {"kettle": 2.0}})
+    with pytest.raises(ValueError, match="finite and >= 0"):
+        sample_subtask_sequence(rng, first_weights={"kettle": -1.0})
+    with pytest.raises(ValueError, match="finite and >= 0"):
+        sample_subtask_sequence(rng, successor_weights={"kettle": {"microwave": float("nan")}})
 
 def test_contains_sequence():
     assert contains_sequence(["a", "m", "k", "b"], ["m", "k", "b"])

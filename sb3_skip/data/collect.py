@@ -224,7 +224,7 @@ def collect_dataset(
         "seed": seed,
         "demo_action_noise": demo_noise,
         "subtask_ordering": ordering,
-        "successor_weights": SUBTASK_ORDERINGS[ordering],
+        "successor_weights": SUBTASK_ORDERINGS[ordering] or {},
         "random_episode_steps": RANDOM_EPISODE_STEPS,
         # The expert's smoothing decides how imitable the demonstrations are (None: unsmoothed).
         "expert_max_accel": ControllerGains.max_accel,
