@@ -117,7 +117,6 @@ def test_first_subtask_weights():
         sample_subtask_sequence(rng, first_weights={"oven": 1.0})
 
 
-
 def _successor_share(sequences, a, b):
     pairs = [(x, y) for s in sequences for x, y in zip(s, s[1:]) if x == a]
     return sum(y == b for _, y in pairs) / len(pairs)
@@ -155,6 +154,7 @@ def test_bad_subtask_weights_are_refused():
         sample_subtask_sequence(rng, first_weights={"kettle": -1.0})
     with pytest.raises(ValueError, match="finite and >= 0"):
         sample_subtask_sequence(rng, successor_weights={"kettle": {"microwave": float("nan")}})
+
 
 def test_contains_sequence():
     assert contains_sequence(["a", "m", "k", "b"], ["m", "k", "b"])
