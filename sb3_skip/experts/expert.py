@@ -48,9 +48,9 @@ FIRST_SUBTASK_WEIGHTS: dict[str, float] = {
 #: Successor weights of the ``chained`` ordering (``sb3-skip collect --ordering chained``): after each
 #: key, the subtask named inside is this many times as likely as each other remaining one (so 5 of 6
 #: remaining: one half). They are the transitions the evaluation tasks chain (microwave -> kettle,
-#: kettle -> bottom burner, bottom burner -> slide cabinet): D4RL's teleoperated kitchen play, which
-#: SkiP learned from, is ordered like this, while a uniform order makes any one successor 1 in 6.
-#: :data:`HELD_OUT_SEQUENCES` still hold: no demonstration does mkb or kbc whole.
+#: kettle -> bottom burner, bottom burner -> slide cabinet). A uniform order makes each of them 1 in
+#: 6, so a prior learned from it seldom proposes a task's next subtask. :data:`HELD_OUT_SEQUENCES`
+#: still hold: no demonstration does mkb or kbc whole.
 CHAINED_SUCCESSOR_WEIGHTS: dict[str, dict[str, float]] = {
     "microwave": {"kettle": 5.0},
     "kettle": {"bottom burner": 5.0},
