@@ -19,6 +19,7 @@ DEFAULTS = {
     "workers": 2,
     "seed": 0,
     "overwrite": False,
+    "ordering": "uniform",
 }
 
 
@@ -39,9 +40,11 @@ def fake_collect(monkeypatch, tmp_path):
     """Stand-in for sb3_skip.data.collect: records its arguments and writes a two-episode dataset."""
     calls = []
 
-    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite, demo_noise=None):
+    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite, ordering, demo_noise=None):
         calls.append(
-            dict(n_expert=n_expert, n_random=n_random, out=out, workers=workers, seed=seed, overwrite=overwrite)
+            dict(
+                n_expert=n_expert, n_random=n_random, out=out, workers=workers, seed=seed, overwrite=overwrite, ordering=ordering
+            )
             | ({} if demo_noise is None else {"demo_noise": demo_noise})
         )
         records = [_tiny_record("expert"), _tiny_record("random")]
@@ -66,7 +69,7 @@ def test_collect_help_shows_options_and_defaults(capsys):
         main(["collect", "--help"])
     assert exit_info.value.code == 0
     out = capsys.readouterr().out
-    for option in ("--expert", "--random", "--out", "--workers", "--seed", "--overwrite", "data/kitchen-noisy-v0"):
+    for option in ("--expert", "--random", "--out", "--workers", "--seed", "--ordering", "--overwrite", "data/kitchen-noisy-v0"):
         assert option in out
 
 
@@ -92,9 +95,9 @@ def test_collect_defaults_and_summary(fake_collect, capsys):
 def test_collect_forwards_its_arguments(fake_collect):
     argv = ["collect", "--expert", "3", "--random", "4", "--out", "d/x-v1", "--workers", "1", "--seed", "7", "--overwrite"]
     assert main(argv) == 0
-    assert fake_collect == [dict(n_expert=3, n_random=4, out="d/x-v1", workers=1, seed=7, overwrite=True)]
-    assert main(["collect", "--out", "d/y-v1", "--demo-noise", "0.03"]) == 0
-    assert fake_collect[-1]["demo_noise"] == 0.03
+    assert fake_collect == [dict(n_expert=3, n_random=4, out="d/x-v1", workers=1, seed=7, overwrite=True, ordering="uniform")]
+    assert main(["collect", "--out", "d/y-v1", "--demo-noise", "0.03", "--ordering", "chained"]) == 0
+    assert fake_collect[-1]["demo_noise"] == 0.03 and fake_collect[-1]["ordering"] == "chained"
 
 
 def test_existing_output_is_an_error_without_overwrite(fake_collect, capsys):

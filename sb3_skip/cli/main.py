@@ -109,6 +109,7 @@ def _add_collect(subparsers: argparse._SubParsersAction) -> None:
         "--ordering",
         choices=("uniform", "chained"),
         default="uniform",
+        metavar="ORDER",  # the choices are in the help; spelt out here they would widen every option's column
         help="order of each demonstration's subtasks after the first: uniform, or chained, where each "
         "subtask's successor in the evaluation tasks is 5 times as likely as each other one "
         "(sb3_skip.experts.expert.CHAINED_SUCCESSOR_WEIGHTS)",
