@@ -144,6 +144,16 @@ def test_chained_ordering_favours_the_evaluation_transitions():
     ]
 
 
+def test_a_zero_successor_weight_never_follows():
+    rng = np.random.default_rng(0)
+    sequences = [sample_subtask_sequence(rng, successor_weights={"microwave": {"kettle": 0.0}}) for _ in range(500)]
+    assert not any(contains_sequence(s, ["microwave", "kettle"]) for s in sequences)
+    assert sum(s[0] == "microwave" for s in sequences) > 150  # drawn again after the microwave, not dropped
+    nothing_follows = {name: dict.fromkeys(SUBTASKS, 0.0) for name in SUBTASKS}
+    with pytest.raises(RuntimeError, match="Could not draw"):
+        sample_subtask_sequence(rng, successor_weights=nothing_follows)
+
+
 def test_bad_subtask_weights_are_refused():
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="Valid subtasks"):

@@ -211,10 +211,9 @@ def collect_dataset(
 
     # Fail before minutes of collection, not after.
     dataset_id_from_path(out)
-    if ordering not in SUBTASK_ORDERINGS:
-        raise ValueError(f"Unknown subtask ordering {ordering!r}; choose one of {sorted(SUBTASK_ORDERINGS)}.")
     if Path(out).exists() and not overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite to replace it.")
+    # collect_episodes checks the noise and the ordering before it starts.
     records = collect_episodes(
         n_expert, n_random, workers=workers, seed=seed, progress=progress, demo_noise=demo_noise, ordering=ordering
     )

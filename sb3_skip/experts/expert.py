@@ -46,8 +46,8 @@ FIRST_SUBTASK_WEIGHTS: dict[str, float] = {
 }
 
 #: Successor weights of the ``chained`` ordering (``sb3-skip collect --ordering chained``): after each
-#: key, the subtask named inside is this many times as likely as each other remaining one (so 5 of 6
-#: remaining: one half). They are the transitions the evaluation tasks chain (microwave -> kettle,
+#: key, the subtask named inside is this many times as likely as each other remaining one (with six
+#: remaining, one half). They are the transitions the evaluation tasks chain (microwave -> kettle,
 #: kettle -> bottom burner, bottom burner -> slide cabinet). A uniform order makes each of them 1 in
 #: 6, so a prior learned from it seldom proposes a task's next subtask. :data:`HELD_OUT_SEQUENCES`
 #: still hold: no demonstration does mkb or kbc whole.
@@ -94,14 +94,17 @@ def _draw_rest(
     chosen = [first]
     for _ in range(n):
         names = [SUBTASKS[i] for i in chosen]
-        remaining = [i for i in range(len(SUBTASKS)) if i not in chosen and _allowed([*names, SUBTASKS[i]], held_out)]
-        if not remaining:
-            break
-        preferred = successor_weights.get(names[-1], {})
-        w = np.array([float(preferred.get(SUBTASKS[i], 1.0)) for i in remaining])
-        if w.sum() <= 0:
-            w = np.ones(len(remaining))
-        chosen.append(remaining[int(rng.choice(len(remaining), p=w / w.sum()))])
+        weights = successor_weights.get(names[-1], {})
+        candidates = [
+            (i, float(weights.get(SUBTASKS[i], 1.0)))
+            for i in range(len(SUBTASKS))
+            if i not in chosen and _allowed([*names, SUBTASKS[i]], held_out)
+        ]
+        candidates = [(i, w) for i, w in candidates if w > 0]
+        if not candidates:
+            break  # too short: the caller draws again
+        w = np.array([w for _, w in candidates])
+        chosen.append(candidates[int(rng.choice(len(candidates), p=w / w.sum()))][0])
     return chosen[1:]
 
 
@@ -124,15 +127,16 @@ def sample_subtask_sequence(
     :param first_weights: relative probability of each subtask coming first (missing ones: 0);
         ``None`` draws the first subtask uniformly too
     :param successor_weights: for a subtask, the relative weight of each subtask coming right after it
-        (missing ones: 1), e.g. :data:`CHAINED_SUCCESSOR_WEIGHTS`; ``None``: uniform, the draw of
+        (missing ones: 1, 0: never), e.g. :data:`CHAINED_SUCCESSOR_WEIGHTS`; ``None``: uniform, the draw of
         datasets collected before 2026-12-17's ``--ordering`` (the same random stream)
     """
     if first_weights is None:
         first_weights = {name: 1.0 for name in SUBTASKS}
     _validate_weights(first_weights, "first_weights")
-    for name, weights in (successor_weights or {}).items():
-        _validate_weights({name: 1.0}, "successor_weights")
-        _validate_weights(weights, f"successor_weights[{name!r}]")
+    if successor_weights is not None:
+        _validate_weights(dict.fromkeys(successor_weights, 1.0), "successor_weights")
+        for name, weights in successor_weights.items():
+            _validate_weights(weights, f"successor_weights[{name!r}]")
     p = np.array([float(first_weights.get(name, 0.0)) for name in SUBTASKS])
     if p.sum() <= 0:
         raise ValueError("first_weights must give at least one subtask a positive weight.")
