@@ -98,6 +98,12 @@ def test_collect_forwards_its_arguments(fake_collect):
     assert fake_collect == [dict(n_expert=3, n_random=4, out="d/x-v1", workers=1, seed=7, overwrite=True, ordering="uniform")]
     assert main(["collect", "--out", "d/y-v1", "--demo-noise", "0.03", "--ordering", "chained"]) == 0
     assert fake_collect[-1]["demo_noise"] == 0.03 and fake_collect[-1]["ordering"] == "chained"
+    # The CLI spells the orderings out (importing the experts would slow --help): every one is accepted.
+    from sb3_skip.experts import SUBTASK_ORDERINGS
+
+    for i, ordering in enumerate(SUBTASK_ORDERINGS):
+        assert main(["collect", "--out", f"d/o{i}-v1", "--ordering", ordering]) == 0
+        assert fake_collect[-1]["ordering"] == ordering
 
 
 def test_existing_output_is_an_error_without_overwrite(fake_collect, capsys):

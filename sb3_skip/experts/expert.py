@@ -96,11 +96,10 @@ def _draw_rest(
         names = [SUBTASKS[i] for i in chosen]
         weights = successor_weights.get(names[-1], {})
         candidates = [
-            (i, float(weights.get(SUBTASKS[i], 1.0)))
+            (i, w)
             for i in range(len(SUBTASKS))
-            if i not in chosen and _allowed([*names, SUBTASKS[i]], held_out)
+            if i not in chosen and (w := float(weights.get(SUBTASKS[i], 1.0))) > 0 and _allowed([*names, SUBTASKS[i]], held_out)
         ]
-        candidates = [(i, w) for i, w in candidates if w > 0]
         if not candidates:
             break  # too short: the caller draws again
         w = np.array([w for _, w in candidates])
