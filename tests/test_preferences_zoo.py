@@ -174,6 +174,29 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
     assert torch_load(state_dir / "state.pt")["reward_model"]["version"] == state["reward_model"]["version"]
 
 
+def test_quickstart_runs_the_skills_it_is_given(tmp_path, monkeypatch, capsys):
+    import importlib
+
+    from sb3_skip.cli.main import main
+
+    zoo_train = importlib.import_module("sb3_skip.zoo.train")  # the module; sb3_skip.zoo.train is also the function
+    assert main(["quickstart", "--skills", str(tmp_path / "missing.pt"), "-f", str(tmp_path / "logs")]) == 2
+    assert f"No skill checkpoint at {tmp_path / 'missing.pt'}" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()
+
+    class Trained(Exception):
+        pass
+
+    def fake_train(algo, env_id, skills, zoo_args, reward, preferences):
+        raise Trained(skills)
+
+    monkeypatch.setattr(zoo_train, "train", fake_train)
+    for given in (None, "mine.pt"):
+        with pytest.raises(Trained) as trained:
+            main(["quickstart", "-f", str(tmp_path / "logs")] + (["--skills", given] if given else []))
+        assert trained.value.args == (given,)
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_quickstart_runs_skip_end_to_end_and_prints_labels_and_the_success_table(tmp_path):

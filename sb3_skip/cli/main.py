@@ -538,13 +538,15 @@ def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "quickstart",
         help="SkiP end to end: the embedded skills + preferences from the scripted teacher on the microwave task",
-        description="Train SkiP's prior-regularised SAC in the embedded default skill space on KitchenMicrowave-v0 "
+        description="Train SkiP's prior-regularised SAC in the embedded default skill space (or that of --skills) on "
+        "KitchenMicrowave-v0 "
         "with a reward learned from a simulated teacher's preferences (no true reward reaches the agent) through "
         "RL Zoo; then print the labels used and a success table of the final agent.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("-f", "--log-folder", default="logs/quickstart", help="the zoo's log folder")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument("--skills", default=None, help="skill checkpoint to run instead of the embedded default skills")
     parser.add_argument("--teacher", choices=PREFERENCE_TEACHERS[:-1], default="scripted", help="simulated teacher")
     _add_teacher_kwargs(parser)
     parser.add_argument(
@@ -591,12 +593,12 @@ def _run_quickstart(args: argparse.Namespace) -> int:
         "session_every": n // 8,
         "query_batch": max(1, args.label_budget // 7),
     }
-    train("sac", env_id, None, zoo_args, reward="preferences", preferences=preferences)
+    train("sac", env_id, args.skills, zoo_args, reward="preferences", preferences=preferences)
     run = get_latest_run_id(str(Path(args.log_folder, "sac")), env_id)
     model_path = Path(args.log_folder, "sac", f"{env_id}_{run}", f"{env_id}.zip")
     store = default_state_dir(args.log_folder, "sac", env_id, args.seed) / "preferences.db"
     labels = PreferenceStore(store).counts()["answered"]
-    env, _ = make_eval_env(env_id, True, None)
+    env, _ = make_eval_env(env_id, True, args.skills)
     result = evaluate(load_agent(model_path), env, args.episodes, seed=args.seed + 1000, deterministic=True)
     noise = "".join(f", {k} {v:g}" for k, v in (args.teacher_kwargs or {}).items())
     print(f"\nSkiP quickstart: {labels} labels from the {args.teacher} teacher{noise}; final agent {model_path}")
