@@ -539,9 +539,8 @@ def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
         "quickstart",
         help="SkiP end to end: the embedded skills + preferences from the scripted teacher on the microwave task",
         description="Train SkiP's prior-regularised SAC in the embedded default skill space (or that of --skills) on "
-        "KitchenMicrowave-v0 "
-        "with a reward learned from a simulated teacher's preferences (no true reward reaches the agent) through "
-        "RL Zoo; then print the labels used and a success table of the final agent.",
+        "KitchenMicrowave-v0 with a reward learned from a simulated teacher's preferences (no true reward reaches the "
+        "agent) through RL Zoo; then print the labels used and a success table of the final agent.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("-f", "--log-folder", default="logs/quickstart", help="the zoo's log folder")
