@@ -222,6 +222,7 @@ def test_quickstart_runs_skip_end_to_end_and_prints_labels_and_the_success_table
     summary = result.stdout[result.stdout.index("SkiP quickstart:") :]
     labels = int(summary.split()[2])
     assert 2 <= labels <= 14, summary
+    assert "; skills the embedded default;" in summary
     assert "| task | episodes | mean subtasks completed | task success | mean return |" in summary
     assert "\n| m | 2 |" in summary
     config = (tmp_path / "logs" / "sac" / "KitchenMicrowave-v0_1" / "KitchenMicrowave-v0" / "config.yml").read_text()

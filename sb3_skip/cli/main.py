@@ -600,7 +600,8 @@ def _run_quickstart(args: argparse.Namespace) -> int:
     env, _ = make_eval_env(env_id, True, args.skills)
     result = evaluate(load_agent(model_path), env, args.episodes, seed=args.seed + 1000, deterministic=True)
     noise = "".join(f", {k} {v:g}" for k, v in (args.teacher_kwargs or {}).items())
-    print(f"\nSkiP quickstart: {labels} labels from the {args.teacher} teacher{noise}; final agent {model_path}")
+    skills = args.skills or "the embedded default"
+    print(f"\nSkiP quickstart: {labels} labels from the {args.teacher} teacher{noise}; skills {skills}; final agent {model_path}")
     print("Deterministic policy, true task reward (which the agent never saw):")
     print(result.table("m"))
     return 0
