@@ -3,10 +3,14 @@
 Usage:
   python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
       [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--action-noise X] [--workers 2] \
-      [--out fidelity.json] [--merge EARLIER.json ...]
+      [--skip-demos K] [--episode-seed S] [--out fidelity.json] [--merge EARLIER.json ...]
 
 ``--merge`` prints earlier ``--out`` files' checkpoints beside the new ones (demonstration seeds and
 episode seeds are fixed, so a checkpoint's numbers do not depend on the invocation).
+
+To choose among checkpoints by fidelity and then report the chosen one's fidelity without the
+choice's bias, measure it on other demonstrations and episodes: ``--skip-demos`` leaves out each
+subtask's first K demonstrations (those the choice saw), ``--episode-seed`` moves (c)'s episodes.
 
 For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds no collection
 uses; checked against ``--dataset`` when given) with the dataset's action noise (its metadata's
@@ -42,6 +46,8 @@ from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
 
 #: The paper's six tasks, in the order of the tables.
 TASK_CODES = ("m", "k", "mk", "kb", "mkb", "kbc")
+#: First seed of (c)'s prior episodes unless --episode-seed says otherwise.
+EPISODE_SEED = 2_000
 _CACHE: dict = {}
 
 
@@ -51,18 +57,18 @@ def _decoder(path: str) -> SkillDecoder:
     return _CACHE[path]
 
 
-def _subtask_job(job: tuple[str, str, str, int, float]) -> dict:
-    name, path, subtask, demos, noise = job
+def _subtask_job(job: tuple[str, str, str, int, float, int]) -> dict:
+    name, path, subtask, demos, noise, skip = job
     th.set_num_threads(1)
     env = KitchenTaskEnv(SUBTASKS)
-    demonstrations = fidelity.fresh_demonstrations(env, subtask, demos, action_noise=noise)
+    demonstrations = fidelity.fresh_demonstrations(env, subtask, demos, action_noise=noise, skip=skip)
     result = fidelity.subtask_fidelity(_decoder(path), subtask, demonstrations, env)
     return {"name": name, **result.summary()}
 
 
-def _floor_job(job: tuple[str, int, float]) -> dict:
-    subtask, demos, noise = job
-    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos, action_noise=noise)
+def _floor_job(job: tuple[str, int, float, int]) -> dict:
+    subtask, demos, noise, skip = job
+    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos, action_noise=noise, skip=skip)
     errors = np.concatenate(by_demo)
     return {
         "subtask": subtask,
@@ -72,10 +78,10 @@ def _floor_job(job: tuple[str, int, float]) -> dict:
     }
 
 
-def _task_job(job: tuple[str, str, str, int]) -> dict:
-    name, path, task, episodes = job
+def _task_job(job: tuple[str, str, str, int, int]) -> dict:
+    name, path, task, episodes, seed = job
     th.set_num_threads(1)
-    return {"name": name, **fidelity.prior_task_rollouts(_decoder(path), task, episodes, seed=2_000)}
+    return {"name": name, **fidelity.prior_task_rollouts(_decoder(path), task, episodes, seed=seed)}
 
 
 def dataset_action_noise(path: str) -> float | None:
@@ -94,14 +100,22 @@ def dataset_seeds(path: str) -> list[int]:
 
 
 def evaluate_fidelity(
-    skills: dict[str, str], demos: int, episodes: int, workers: int, action_noise: float = DEMO_ACTION_NOISE
+    skills: dict[str, str],
+    demos: int,
+    episodes: int,
+    workers: int,
+    action_noise: float = DEMO_ACTION_NOISE,
+    skip_demos: int = 0,
+    episode_seed: int = EPISODE_SEED,
 ) -> tuple[dict, dict]:
     """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``; and
-    the expert's noise floor of (b) by subtask. ``action_noise``: the demonstrations' (the dataset's)."""
-    subtask_jobs = [(n, p, s, demos, action_noise) for n, p in skills.items() for s in SUBTASKS]
-    task_jobs = [(n, p, t, episodes) for n, p in skills.items() for t in TASK_CODES]
+    the expert's noise floor of (b) by subtask. ``action_noise``: the demonstrations' (the dataset's);
+    ``skip_demos``: each subtask's first demonstrations left out; ``episode_seed``: (c)'s first seed."""
+    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos) for n, p in skills.items() for s in SUBTASKS]
+    task_jobs = [(n, p, t, episodes, episode_seed) for n, p in skills.items() for t in TASK_CODES]
+    floor_jobs = [(s, demos, action_noise, skip_demos) for s in SUBTASKS]
     with mp.get_context("fork").Pool(workers) as pool:
-        floor = {row["subtask"]: row for row in pool.map(_floor_job, [(s, demos, action_noise) for s in SUBTASKS], chunksize=1)}
+        floor = {row["subtask"]: row for row in pool.map(_floor_job, floor_jobs, chunksize=1)}
         subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
         task_rows = pool.map(_task_job, task_jobs, chunksize=1) if episodes else []
     results = {name: {"checkpoint": path, "subtasks": {}, "tasks": {}} for name, path in skills.items()}
@@ -184,9 +198,18 @@ def main() -> None:
     add_action_noise_argument(
         parser, None, help="the demonstrations' action noise (default: --dataset's demo_action_noise, else DEMO_ACTION_NOISE)"
     )
+    parser.add_argument(
+        "--skip-demos",
+        type=int,
+        default=0,
+        help="leave out each subtask's first K demonstrations (e.g. those a checkpoint was chosen on)",
+    )
+    parser.add_argument("--episode-seed", type=int, default=EPISODE_SEED, help="first seed of (c)'s prior episodes")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")
     args = parser.parse_args()
+    if args.skip_demos < 0:
+        parser.error(f"--skip-demos must be >= 0, got {args.skip_demos}.")
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
@@ -198,12 +221,19 @@ def main() -> None:
     for path in args.merge:
         with open(path) as f:
             stored = json.load(f)
-        # Files written before --action-noise existed all used DEMO_ACTION_NOISE's 0.05.
-        settings = (stored["args"]["demos"], stored["args"]["episodes"], stored["args"].get("action_noise", 0.05))
-        if settings != (args.demos, args.episodes, args.action_noise):
+        # Files written before an option existed used what is now its default (--action-noise: 0.05).
+        old = stored["args"]
+        settings = (
+            old["demos"],
+            old["episodes"],
+            old.get("action_noise", 0.05),
+            old.get("skip_demos", 0),
+            old.get("episode_seed", EPISODE_SEED),
+        )
+        if settings != (args.demos, args.episodes, args.action_noise, args.skip_demos, args.episode_seed):
             parser.error(
-                f"{path} used --demos {settings[0]} --episodes {settings[1]} --action-noise {settings[2]}: merge only "
-                f"results of --demos {args.demos} --episodes {args.episodes} --action-noise {args.action_noise}."
+                f"{path} used --demos {settings[0]} --episodes {settings[1]} --action-noise {settings[2]} "
+                f"--skip-demos {settings[3]} --episode-seed {settings[4]}: merge only results of the same settings."
             )
         twice = sorted((set(earlier) | set(skills)) & set(stored["results"]))
         if twice:
@@ -215,16 +245,20 @@ def main() -> None:
         parser.error(f"no such checkpoint: {', '.join(missing)}")
     if args.dataset:
         fidelity.check_seeds_unused(
-            [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.demos)], dataset_seeds(args.dataset)
+            [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.skip_demos + args.demos)],
+            dataset_seeds(args.dataset),
         )
     start = time.perf_counter()
     new, new_floor = (
-        evaluate_fidelity(skills, args.demos, args.episodes, args.workers, args.action_noise) if skills else ({}, None)
+        evaluate_fidelity(skills, args.demos, args.episodes, args.workers, args.action_noise, args.skip_demos, args.episode_seed)
+        if skills
+        else ({}, None)
     )
     results, floor = {**earlier, **new}, new_floor or floor
     print(
-        f"{args.demos} fresh demonstrations per subtask (action noise {args.action_noise}), "
-        f"{args.episodes} prior episodes per task, "
+        f"{args.demos} fresh demonstrations per subtask (action noise {args.action_noise}"
+        + (f"; the first {args.skip_demos} left out" if args.skip_demos else "")
+        + f"), {args.episodes} prior episodes per task (seeds from {args.episode_seed}), "
         f"{time.perf_counter() - start:.0f} s\n"
     )
     print_fidelity(results, floor)

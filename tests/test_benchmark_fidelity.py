@@ -92,6 +92,16 @@ def test_fidelity_seeds_must_not_be_training_seeds():
         fidelity.check_seeds_unused(seeds, [seeds[3]])
 
 
+def test_skipped_demonstrations_are_the_next_ones_not_the_same(env_and_demo):
+    env, demo = env_and_demo
+    first_two = fidelity.fresh_demonstrations(env, "light switch", 2)
+    (second,) = fidelity.fresh_demonstrations(env, "light switch", 1, skip=1)
+    assert int(first_two[0].seed) == int(demo.seed) != int(second.seed) == int(first_two[1].seed)
+    assert np.array_equal(second.actions, first_two[1].actions)
+    with pytest.raises(ValueError, match="skip must be >= 0"):
+        fidelity.fresh_demonstrations(env, "light switch", 1, skip=-1)
+
+
 def test_the_noise_floor_is_the_action_noise_alone(env_and_demo):
     from sb3_skip.experts import rollout_expert
 

@@ -60,24 +60,27 @@ def check_seeds_unused(seeds: Sequence[int], dataset_seeds: Sequence[int]) -> No
 
 
 def _completed_demonstrations(
-    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float
+    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float, skip: int = 0
 ) -> list[tuple[EpisodeRecord, np.ndarray]]:
-    """The first ``count`` fidelity-seed demonstrations that complete ``subtask``, each with the
-    expert's noise-free commands (see :func:`~sb3_skip.experts.rollout_expert`)."""
+    """The fidelity-seed demonstrations that complete ``subtask``, the ``skip + 1``-th to the
+    ``skip + count``-th, each with the expert's noise-free commands (see
+    :func:`~sb3_skip.experts.rollout_expert`)."""
     from sb3_skip.experts import rollout_expert
 
-    demos = []
-    for seed in fidelity_seeds(subtask, count):
+    if skip < 0:
+        raise ValueError(f"skip must be >= 0 (demonstrations to leave out), got {skip}.")
+    demos, wanted = [], skip + count
+    for seed in fidelity_seeds(subtask, wanted):
         demo, clean = rollout_expert(env, [subtask], seed, action_noise=action_noise, return_clean_actions=True)
         if subtask in demo.subtasks_completed:
             demos.append((demo, clean))
-        if len(demos) == count:
-            return demos
-    raise RuntimeError(f"The scripted expert completed {subtask} in only {len(demos)} of {4 * count} tries.")
+        if len(demos) == wanted:
+            return demos[skip:]
+    raise RuntimeError(f"The scripted expert completed {subtask} in only {len(demos)} of {4 * wanted} tries.")
 
 
 def fresh_demonstrations(
-    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE
+    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE, skip: int = 0
 ) -> list[EpisodeRecord]:
     """``count`` scripted demonstrations of ``subtask`` from the kitchen's start state that complete it.
 
@@ -85,22 +88,29 @@ def fresh_demonstrations(
     :param subtask: one of the seven subtasks
     :param count: how many completed demonstrations to return
     :param action_noise: the dataset's action noise
+    :param skip: leave out the first ``skip`` (e.g. those a checkpoint was chosen on), so that
+        ``skip=20, count=80`` are the 21st to 100th of ``count=100``
     """
-    return [demo for demo, _ in _completed_demonstrations(env, subtask, count, action_noise)]
+    return [demo for demo, _ in _completed_demonstrations(env, subtask, count, action_noise, skip)]
 
 
 def noise_floor_errors(
-    env: KitchenTaskEnv, subtask: str, count: int, horizon: int = 10, action_noise: float = DEMO_ACTION_NOISE
+    env: KitchenTaskEnv,
+    subtask: str,
+    count: int,
+    horizon: int = 10,
+    action_noise: float = DEMO_ACTION_NOISE,
+    skip: int = 0,
 ) -> list[np.ndarray]:
     """End-effector errors (metres) of the expert's noise-free commands: per demonstration, one per
     full window.
 
-    The demonstrations are those of :func:`fresh_demonstrations` (same seeds, so the same episodes);
+    The demonstrations are those of :func:`fresh_demonstrations` (same seeds and ``skip``, so the same episodes);
     from each window's recorded start the expert's actions before the noise are executed open loop
     and the end effector is compared with the demonstration's at the window's end.
     """
     errors = []
-    for demo, clean in _completed_demonstrations(env, subtask, count, action_noise):
+    for demo, clean in _completed_demonstrations(env, subtask, count, action_noise, skip):
         per_window = []
         for start in full_windows(demo, horizon):
             _restore(env, demo, start)
