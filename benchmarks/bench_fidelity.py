@@ -258,7 +258,9 @@ def main() -> None:
     print(
         f"{args.demos} fresh demonstrations per subtask (action noise {args.action_noise}"
         + (f"; the first {args.skip_demos} left out" if args.skip_demos else "")
-        + f"), {args.episodes} prior episodes per task (seeds from {args.episode_seed}), "
+        + f"), {args.episodes} prior episodes per task"
+        + (f" (seeds from {args.episode_seed})" if args.episodes else "")
+        + ", "
         f"{time.perf_counter() - start:.0f} s\n"
     )
     print_fidelity(results, floor)
