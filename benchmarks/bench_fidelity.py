@@ -3,7 +3,7 @@
 Usage:
   python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
       [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--action-noise X] [--workers 2] \
-      [--skip-demos K] [--episode-seed S] [--out fidelity.json] [--merge EARLIER.json ...]
+      [--skip-demos K] [--episode-seed S] [--refine-steps K] [--out fidelity.json] [--merge EARLIER.json ...]
 
 ``--merge`` prints earlier ``--out`` files' checkpoints beside the new ones (demonstration seeds and
 episode seeds are fixed, so a checkpoint's numbers do not depend on the invocation).
@@ -11,6 +11,12 @@ episode seeds are fixed, so a checkpoint's numbers do not depend on the invocati
 To choose among checkpoints by fidelity and then report the chosen one's fidelity without the
 choice's bias, measure it on other demonstrations and episodes: ``--skip-demos`` leaves out each
 subtask's first K demonstrations (those the choice saw), ``--episode-seed`` moves (c)'s episodes.
+
+(a) and (b) execute each window's posterior mean: the posterior network's (the default), or with
+``--refine-steps K`` that mean refined by K gradient steps on the window's own reconstruction
+objective, inside the skill box (sb3_skip.skills.inference: what the decoder can do when asked well,
+where the network's mean is what it is asked). Each checkpoint's column records its K, so files of
+either kind merge.
 
 For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds no collection
 uses; checked against ``--dataset`` when given) with the dataset's action noise (its metadata's
@@ -57,12 +63,12 @@ def _decoder(path: str) -> SkillDecoder:
     return _CACHE[path]
 
 
-def _subtask_job(job: tuple[str, str, str, int, float, int]) -> dict:
-    name, path, subtask, demos, noise, skip = job
+def _subtask_job(job: tuple[str, str, str, int, float, int, int]) -> dict:
+    name, path, subtask, demos, noise, skip, refine_steps = job
     th.set_num_threads(1)
     env = KitchenTaskEnv(SUBTASKS)
     demonstrations = fidelity.fresh_demonstrations(env, subtask, demos, action_noise=noise, skip=skip)
-    result = fidelity.subtask_fidelity(_decoder(path), subtask, demonstrations, env)
+    result = fidelity.subtask_fidelity(_decoder(path), subtask, demonstrations, env, refine_steps)
     return {"name": name, **result.summary()}
 
 
@@ -107,18 +113,22 @@ def evaluate_fidelity(
     action_noise: float = DEMO_ACTION_NOISE,
     skip_demos: int = 0,
     episode_seed: int = EPISODE_SEED,
+    refine_steps: int = 0,
 ) -> tuple[dict, dict]:
     """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``; and
     the expert's noise floor of (b) by subtask. ``action_noise``: the demonstrations' (the dataset's);
-    ``skip_demos``: each subtask's first demonstrations left out; ``episode_seed``: (c)'s first seed."""
-    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos) for n, p in skills.items() for s in SUBTASKS]
+    ``skip_demos``: each subtask's first demonstrations left out; ``episode_seed``: (c)'s first seed;
+    ``refine_steps``: gradient steps refining the posterior means of (a) and (b) (0: none)."""
+    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos, refine_steps) for n, p in skills.items() for s in SUBTASKS]
     task_jobs = [(n, p, t, episodes, episode_seed) for n, p in skills.items() for t in TASK_CODES]
     floor_jobs = [(s, demos, action_noise, skip_demos) for s in SUBTASKS]
     with mp.get_context("fork").Pool(workers) as pool:
         floor = {row["subtask"]: row for row in pool.map(_floor_job, floor_jobs, chunksize=1)}
         subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
         task_rows = pool.map(_task_job, task_jobs, chunksize=1) if episodes else []
-    results = {name: {"checkpoint": path, "subtasks": {}, "tasks": {}} for name, path in skills.items()}
+    results = {
+        name: {"checkpoint": path, "refine_steps": refine_steps, "subtasks": {}, "tasks": {}} for name, path in skills.items()
+    }
     for row in subtask_rows:
         results[row.pop("name")]["subtasks"][row["subtask"]] = row
     for row in task_rows:
@@ -129,6 +139,9 @@ def evaluate_fidelity(
 def print_fidelity(results: dict, floor: dict | None = None) -> None:
     """One table per measurement, checkpoints side by side (and the expert's noise floor of (b))."""
     names = list(results)
+    refined = [f"{n} ({r['refine_steps']} steps)" for n, r in results.items() if r.get("refine_steps")]
+    if refined:
+        print(f"Posterior means refined on each window's objective for: {', '.join(refined)}; the others: the network's.\n")
     width = 19  # the widest cell: a three-subtask task of (c)
     head = "".join(f"{n:>{max(width, len(n) + 2)}}" for n in names)
 
@@ -205,11 +218,17 @@ def main() -> None:
         help="leave out each subtask's first K demonstrations (e.g. those a checkpoint was chosen on)",
     )
     parser.add_argument("--episode-seed", type=int, default=EPISODE_SEED, help="first seed of (c)'s prior episodes")
+    parser.add_argument(
+        "--refine-steps",
+        type=int,
+        default=0,
+        help="refine each window's posterior mean by K gradient steps on its own objective (0: the network's mean)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")
     args = parser.parse_args()
-    if args.skip_demos < 0:
-        parser.error(f"--skip-demos must be >= 0, got {args.skip_demos}.")
+    if args.skip_demos < 0 or args.refine_steps < 0:
+        parser.error(f"--skip-demos and --refine-steps must be >= 0, got {args.skip_demos} and {args.refine_steps}.")
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
@@ -243,6 +262,9 @@ def main() -> None:
     missing = [p for p in skills.values() if not os.path.isfile(p)]
     if missing:
         parser.error(f"no such checkpoint: {', '.join(missing)}")
+    open_loop = [n for n, p in skills.items() if args.refine_steps and _decoder(p).open_loop]
+    if open_loop:
+        parser.error(f"--refine-steps needs closed-loop skills; {', '.join(open_loop)} decode open loop.")
     if args.dataset:
         fidelity.check_seeds_unused(
             [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.skip_demos + args.demos)],
@@ -250,7 +272,16 @@ def main() -> None:
         )
     start = time.perf_counter()
     new, new_floor = (
-        evaluate_fidelity(skills, args.demos, args.episodes, args.workers, args.action_noise, args.skip_demos, args.episode_seed)
+        evaluate_fidelity(
+            skills,
+            args.demos,
+            args.episodes,
+            args.workers,
+            args.action_noise,
+            args.skip_demos,
+            args.episode_seed,
+            args.refine_steps,
+        )
         if skills
         else ({}, None)
     )

@@ -33,7 +33,9 @@ def env_and_demo():
 
 @pytest.fixture()
 def window_starts_as_skills(monkeypatch):
-    monkeypatch.setattr(fidelity, "posterior_means", lambda decoder, demo, starts: np.asarray(starts, float)[:, None])
+    monkeypatch.setattr(
+        fidelity, "posterior_means", lambda decoder, demo, starts, refine_steps=0: np.asarray(starts, float)[:, None]
+    )
 
 
 def test_replaying_the_demonstration_itself_is_faithful(env_and_demo, window_starts_as_skills):
@@ -71,6 +73,8 @@ def test_fidelity_of_a_real_checkpoint_and_prior_rollouts(tmp_path, env_and_demo
     )
     decoder = SkillDecoder(checkpoint)
     result = fidelity.subtask_fidelity(decoder, "light switch", [demo], env)
+    refined = fidelity.subtask_fidelity(decoder, "light switch", [demo], env, refine_steps=20)
+    assert not np.array_equal(refined.ee_error, result.ee_error)  # other skills were executed
     summary = result.summary()
     assert summary["demonstrations"] == 1 and summary["windows"] == len(demo.actions) // 10
     assert 0 <= summary["ee_error_cm_median"] <= summary["ee_error_cm_p90"]

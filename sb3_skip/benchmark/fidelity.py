@@ -7,7 +7,8 @@ Three measurements of a skill checkpoint, each on the thing itself rather than o
   mean in turn (exactly what :class:`~sb3_skip.skills.execution.SkillDecoder` does in the skill
   env). Does the replay complete the subtask the demonstration completed?
 - **one-skill fidelity**: from each window's recorded start state (the simulator state is
-  restored), execute that window's posterior mean for H steps; how far is the end effector from
+  restored), execute that window's posterior mean for H steps (or, with ``refine_steps``, the mean
+  refined on the window's own objective: :mod:`sb3_skip.skills.inference`); how far is the end effector from
   where the demonstration's was at the window's end, and how far apart are the gripper openings?
   Errors do not compound across skills here, so this isolates one skill's precision.
 - **the expert's noise floor** (a reference, not a property of the skills): from each window's
@@ -34,6 +35,7 @@ from sb3_skip.data.collect import DEMO_ACTION_NOISE
 from sb3_skip.envs.episode import EpisodeRecord
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv, subtasks_done, validate_subtasks
 from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills
+from sb3_skip.skills.inference import refined_posterior_means
 
 #: Base of the fidelity demonstrations' seeds. Collection seeds are 32-bit hashes of
 #: ``(collection seed, kind, index, attempt)``; these are small consecutive integers, one block of
@@ -162,12 +164,20 @@ def demo_windows(demo: EpisodeRecord, starts: Sequence[int], horizon: int) -> tu
     return states, actions
 
 
-@th.no_grad()
-def posterior_means(decoder: SkillDecoder, demo: EpisodeRecord, starts: Sequence[int]) -> np.ndarray:
-    """The posterior mean z of the demonstration's windows that start at ``starts``, shape (n, latent)."""
+def posterior_means(decoder: SkillDecoder, demo: EpisodeRecord, starts: Sequence[int], refine_steps: int = 0) -> np.ndarray:
+    """The posterior mean z of the demonstration's windows that start at ``starts``, shape (n, latent).
+
+    ``refine_steps`` > 0: the means refined by that many gradient steps on each window's own
+    objective, inside the skill box (:func:`~sb3_skip.skills.inference.refined_posterior_means`).
+    """
     checkpoint = decoder.checkpoint
     states, actions = demo_windows(demo, starts, decoder.horizon)
-    return checkpoint.model.encode_mean(checkpoint.normalizer(states), actions).numpy()
+    if refine_steps == 0:
+        with th.no_grad():
+            return checkpoint.model.encode_mean(checkpoint.normalizer(states), actions).numpy()
+    return refined_posterior_means(
+        checkpoint.model, checkpoint.normalizer(states), actions, refine_steps, bound=checkpoint.latent_scale
+    ).numpy()
 
 
 def _restore(env: KitchenTaskEnv, demo: EpisodeRecord, step: int) -> np.ndarray:
@@ -187,10 +197,13 @@ def _run_skill(
     return obs, done
 
 
-def posterior_replay(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, subtask: str) -> bool:
-    """Replay the demonstration's own posterior skills from its start state; True if ``subtask`` got done."""
+def posterior_replay(
+    env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, subtask: str, refine_steps: int = 0
+) -> bool:
+    """Replay the demonstration's own posterior skills from its start state; True if ``subtask`` got done.
+    ``refine_steps``: see :func:`posterior_means`."""
     starts = _windows(demo, decoder.horizon)
-    zs = posterior_means(decoder, demo, starts)
+    zs = posterior_means(decoder, demo, starts, refine_steps)
     obs = _restore(env, demo, 0)
     # An end-aligned last window overlaps its predecessor: run only the steps the demonstration has left.
     steps = [b - a for a, b in zip(starts, starts[1:])] + [decoder.horizon]
@@ -225,11 +238,14 @@ def _end_effector_error(env: KitchenTaskEnv, demo: EpisodeRecord, step: int) -> 
     return float(np.linalg.norm(reached - end_effector(env, demo.qpos[step])))
 
 
-def one_skill_errors(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord) -> tuple[np.ndarray, np.ndarray]:
-    """For each full window: end-effector and gripper-opening errors (metres) after executing its z once."""
+def one_skill_errors(
+    env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, refine_steps: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """For each full window: end-effector and gripper-opening errors (metres) after executing its z once.
+    ``refine_steps``: see :func:`posterior_means`."""
     horizon = decoder.horizon
     starts = list(full_windows(demo, horizon))
-    zs = posterior_means(decoder, demo, starts)
+    zs = posterior_means(decoder, demo, starts, refine_steps)
     ee_errors, grip_errors = [], []
     for start, z in zip(starts, zs):
         obs = _restore(env, demo, start)
@@ -279,14 +295,19 @@ class SubtaskFidelity:
 
 
 def subtask_fidelity(
-    decoder: SkillDecoder, subtask: str, demos: Sequence[EpisodeRecord], env: KitchenTaskEnv | None = None
+    decoder: SkillDecoder,
+    subtask: str,
+    demos: Sequence[EpisodeRecord],
+    env: KitchenTaskEnv | None = None,
+    refine_steps: int = 0,
 ) -> SubtaskFidelity:
-    """Posterior replay and one-skill fidelity of ``decoder`` on demonstrations of ``subtask``."""
+    """Posterior replay and one-skill fidelity of ``decoder`` on demonstrations of ``subtask``
+    (``refine_steps``: see :func:`posterior_means`)."""
     env = env or KitchenTaskEnv(SUBTASKS)
     completed, ee, grip, index = 0, [], [], []
     for i, demo in enumerate(demos):
-        completed += posterior_replay(env, decoder, demo, subtask)
-        e, g = one_skill_errors(env, decoder, demo)
+        completed += posterior_replay(env, decoder, demo, subtask, refine_steps)
+        e, g = one_skill_errors(env, decoder, demo, refine_steps)
         ee.append(e)
         grip.append(g)
         index.append(np.full(len(e), i))
