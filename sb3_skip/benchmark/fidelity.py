@@ -246,14 +246,21 @@ def one_skill_errors(
     horizon = decoder.horizon
     starts = list(full_windows(demo, horizon))
     zs = posterior_means(decoder, demo, starts, refine_steps)
-    ee_errors, grip_errors = [], []
-    for start, z in zip(starts, zs):
-        obs = _restore(env, demo, start)
-        _run_skill(env, decoder, obs, z, horizon)
-        ee_errors.append(_end_effector_error(env, demo, start + horizon))
-        opening = env.qpos[list(FINGER_QPOS)].sum()
-        grip_errors.append(float(abs(opening - demo.qpos[start + horizon][list(FINGER_QPOS)].sum())))
+    ee_errors, grip_errors = zip(*(window_errors(env, decoder, demo, start, z) for start, z in zip(starts, zs)))
     return np.asarray(ee_errors), np.asarray(grip_errors)
+
+
+def window_errors(
+    env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, start: int, z: np.ndarray
+) -> tuple[float, float]:
+    """End-effector and gripper-opening errors (metres) of skill z executed from the demonstration's
+    recorded state at ``start``, against the demonstration H steps later."""
+    horizon = decoder.horizon
+    obs = _restore(env, demo, start)
+    _run_skill(env, decoder, obs, z, horizon)
+    opening = env.qpos[list(FINGER_QPOS)].sum()
+    grip = float(abs(opening - demo.qpos[start + horizon][list(FINGER_QPOS)].sum()))
+    return _end_effector_error(env, demo, start + horizon), grip
 
 
 @dataclass
