@@ -1,24 +1,27 @@
-"""Which skill z reproduces a window: the amortised posterior mean, refined by gradient steps.
+"""Which skill z reproduces a window: the posterior network's mean, refined by gradient steps.
 
 The posterior network q(z | window) is amortised: one network guesses z for every window, and its
-guess is not the z that the decoder reproduces the window best with. Measured on fresh
-demonstrations with the embedded default skills (`docs/benchmarks.md`, "Refined posterior
-means"), a few gradient steps on z alone, from the network's guess, lower the executed-action
-error of the window on its recorded states by a quarter to a third and the one-skill end-effector
-error's 90th percentile from 2.3 to 1.5 cm; training the posterior network further (with the
-decoder and prior frozen) did not (0.0053 to 0.0052 on the light switch's windows). This is
-semi-amortised inference (Kim et al., "Semi-Amortized Variational Autoencoders", ICML 2018): the
-network's mean is the start, the window's own objective is descended from there.
+guess is not the z with which the decoder reproduces the window best. A few gradient steps on z
+alone, from the network's guess, find a better one: semi-amortised inference (Kim et al.,
+"Semi-Amortized Variational Autoencoders", ICML 2018). The objective is the model's own on the
+window: the squared error of the executed action tanh(decoder(s_t, z)) on the window's recorded
+states, plus the KL to N(0, I) at the model's beta. It sees only what the posterior network sees
+(the window's states and actions), not the simulator. z is kept inside the skill env's action box
+(``bound``, the checkpoint's ``latent_scale``): a skill outside it is one no agent can choose.
 
-The objective is the model's reconstruction term on the window: the squared error of the executed
-action tanh(decoder(s_t, z)) on the window's recorded states, with the posterior's KL to N(0, I)
-at the model's beta. It sees only what the posterior network sees (the window's states and
-actions), not the simulator. z is kept inside the skill env's action box (``bound``, the
-checkpoint's ``latent_scale``): a skill outside it is one no agent can choose.
+What it measured (docs/benchmarks.md, "The posterior network's gap"; the embedded default skills,
+fresh demonstrations at the data's action noise): 100 steps lower the windows' executed-action
+error by 7-44% (a third on most subtasks) and bring every subtask's one-skill end-effector error to a median of
+at most 0.85 cm and a 90th percentile of at most 1.88 cm, below the expert's own noise floor on four
+subtasks: the refined z also reproduces part of the demonstration's noise draw. That costs posterior
+replay, where the windows' skills run in turn from states that drift from the recorded ones (the
+hinge cabinet 65 of 100 with the network's means, 58 refined; a pull back toward the network's mean
+restores the replay and the error together). Training the posterior network further, the decoder
+and prior frozen, did not find the refined means. So this is a measuring tool, not a default: it says
+what the decoder can do when asked for one window, and the fidelity benchmark uses it only when
+asked (``--refine-steps``).
 
 Nothing here changes the skills: the decoder, the prior and the skill box are the checkpoint's.
-Refined means measure what the decoder can do when asked well; the amortised means what the
-posterior network asks. The fidelity benchmark reports either (``--refine-steps``).
 """
 
 from __future__ import annotations
