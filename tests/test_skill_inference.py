@@ -39,10 +39,24 @@ def test_refined_skills_stay_in_the_skill_box():
     assert z.abs().max() <= 0.05 + 1e-7 and (z.abs() > 0.05 - 1e-6).any()  # the box binds, and holds
 
 
+def test_sampled_and_pulled_refinements():
+    model, states, actions = _model_and_windows()
+    with th.no_grad():  # a trained posterior's spread is small (the default's: std ~0.02)
+        model.posterior.head.bias[4:] = -4.0
+    network = refined_posterior_means(model, states, actions, steps=0)
+    sampled = refined_posterior_means(model, states, actions, steps=50, samples=4)
+    assert th.equal(sampled, refined_posterior_means(model, states, actions, steps=50, samples=4))  # fixed draws
+    assert (_executed_error(model, states, actions, sampled) < _executed_error(model, states, actions, network)).all()
+    free = refined_posterior_means(model, states, actions, steps=50)
+    held = refined_posterior_means(model, states, actions, steps=50, pull=10.0)
+    assert (held - network).norm(dim=1).mean() < 0.5 * (free - network).norm(dim=1).mean()
+
+
 def test_refinement_needs_a_closed_loop_decoder_and_a_step_count():
     model, states, actions = _model_and_windows("open_loop")
     with pytest.raises(ValueError, match="closed-loop decoder"):
         refined_posterior_means(model, states, actions, steps=5)
     model, states, actions = _model_and_windows()
-    with pytest.raises(ValueError, match="must be >= 0"):
-        refined_posterior_means(model, states, actions, steps=-1)
+    for bad in ({"steps": -1}, {"steps": 5, "samples": -1}, {"steps": 5, "pull": -1.0}):
+        with pytest.raises(ValueError, match="must be >= 0"):
+            refined_posterior_means(model, states, actions, **bad)

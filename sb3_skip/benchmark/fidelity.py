@@ -146,8 +146,9 @@ def median_interval(
     return float(low), float(high)
 
 
-def _windows(demo: EpisodeRecord, horizon: int) -> list[int]:
-    """Start steps of the windows that tile the demonstration (the last one aligned with its end)."""
+def replay_windows(demo: EpisodeRecord, horizon: int) -> list[int]:
+    """Start steps of the windows a posterior replay executes: they tile the demonstration, the last
+    one aligned with its end."""
     steps = len(demo.actions)
     if steps < horizon:
         raise ValueError(f"A demonstration of {steps} steps is shorter than one skill ({horizon} steps).")
@@ -202,8 +203,14 @@ def posterior_replay(
 ) -> bool:
     """Replay the demonstration's own posterior skills from its start state; True if ``subtask`` got done.
     ``refine_steps``: see :func:`posterior_means`."""
-    starts = _windows(demo, decoder.horizon)
-    zs = posterior_means(decoder, demo, starts, refine_steps)
+    starts = replay_windows(demo, decoder.horizon)
+    return replay_skills(env, decoder, demo, subtask, posterior_means(decoder, demo, starts, refine_steps))
+
+
+def replay_skills(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, subtask: str, zs: np.ndarray) -> bool:
+    """Execute skills ``zs``, one per window of :func:`replay_windows`, in turn from the demonstration's
+    start state; True if ``subtask`` got done."""
+    starts = replay_windows(demo, decoder.horizon)
     obs = _restore(env, demo, 0)
     # An end-aligned last window overlaps its predecessor: run only the steps the demonstration has left.
     steps = [b - a for a, b in zip(starts, starts[1:])] + [decoder.horizon]

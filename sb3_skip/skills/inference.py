@@ -42,6 +42,8 @@ def refined_posterior_means(
     steps: int,
     bound: np.ndarray | None = None,
     lr: float = REFINE_LR,
+    samples: int = 0,
+    pull: float = 0.0,
 ) -> th.Tensor:
     """Posterior means of windows refined by ``steps`` Adam steps on each window's own objective.
 
@@ -51,10 +53,14 @@ def refined_posterior_means(
     :param steps: gradient steps (0: the amortised means)
     :param bound: per-dimension bound of |z| (the skill box); ``None``: unbounded
     :param lr: Adam's step size
+    :param samples: 0: score z itself; n > 0: the error's mean over n draws of z + std_q * noise
+        (SA-VAE's expected objective under the posterior's own spread; fixed draws, seed 0)
+    :param pull: weight of a pull back toward the network's mean, ``(z - mean)^2 / (2 var_q)``
+        averaged over dimensions (0: none)
     :return: z of shape (B, latent)
     """
-    if steps < 0:
-        raise ValueError(f"Refinement steps must be >= 0, got {steps}.")
+    if steps < 0 or samples < 0 or pull < 0:
+        raise ValueError(f"Refinement steps, samples and pull must be >= 0, got {steps}, {samples} and {pull}.")
     if model.config.decoder != "closed_loop":
         raise ValueError("Refined posterior means need a closed-loop decoder (it scores z on the window's states).")
     horizon = model.config.horizon
@@ -72,12 +78,14 @@ def refined_posterior_means(
         z.requires_grad_(True)
         optimizer = th.optim.Adam([z], lr=lr)
         variance = (2 * log_std).exp()
+        generator = th.Generator().manual_seed(0)
         for _ in range(steps):
-            executed = th.tanh(model.decoder(states, z))
-            # Summed over windows: each window's z gets its own window's gradient.
-            reconstruction = 0.5 * ((executed - actions) ** 2).mean(dim=(1, 2))
+            reconstruction = _reconstruction(model, states, actions, z, log_std, samples, generator)
             kl = 0.5 * (variance + z**2 - 1 - 2 * log_std).mean(dim=1)
-            loss = (reconstruction + model.config.beta * kl).sum()
+            loss = reconstruction + model.config.beta * kl
+            if pull:
+                loss = loss + pull * (0.5 * (z - mean) ** 2 / variance).mean(dim=1)
+            loss = loss.sum()  # summed over windows: each window's z gets its own window's gradient
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -88,3 +96,22 @@ def refined_posterior_means(
         for p in frozen:
             p.requires_grad_(True)
     return z.detach()
+
+
+def _reconstruction(
+    model: SkillModel,
+    states: th.Tensor,
+    actions: th.Tensor,
+    z: th.Tensor,
+    log_std: th.Tensor,
+    samples: int,
+    generator: th.Generator,
+) -> th.Tensor:
+    """Each window's executed-action error (half the mean square), at z or averaged over draws around it."""
+    if not samples:
+        return 0.5 * ((th.tanh(model.decoder(states, z)) - actions) ** 2).mean(dim=(1, 2))
+    noise = th.randn((samples, *z.shape), generator=generator)
+    draws = (z[None] + log_std.exp()[None] * noise).reshape(-1, z.shape[1])
+    executed = th.tanh(model.decoder(states.repeat(samples, 1, 1), draws))
+    errors = 0.5 * ((executed - actions.repeat(samples, 1, 1)) ** 2).mean(dim=(1, 2))
+    return errors.reshape(samples, -1).mean(dim=0)
