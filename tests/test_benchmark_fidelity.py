@@ -50,6 +50,15 @@ def test_replaying_the_demonstration_itself_is_faithful(env_and_demo, window_sta
     assert ee.max() < 5e-3 and grip.max() < 1e-3
 
 
+def test_replaying_chosen_skills_needs_one_per_window(env_and_demo):
+    env, demo = env_and_demo
+    starts = fidelity.replay_windows(demo, 10)
+    decoder = ReplayDecoder(demo)
+    assert fidelity.replay_skills(env, decoder, demo, "light switch", np.asarray(starts, float)[:, None])
+    with pytest.raises(ValueError, match="skills for the"):
+        fidelity.replay_skills(env, decoder, demo, "light switch", np.zeros((len(starts) - 1, 1)))
+
+
 def test_a_decoder_that_does_nothing_is_caught(env_and_demo, window_starts_as_skills):
     env, demo = env_and_demo
     decoder = ReplayDecoder(demo, zero=True)

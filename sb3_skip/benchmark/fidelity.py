@@ -211,6 +211,8 @@ def replay_skills(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecor
     """Execute skills ``zs``, one per window of :func:`replay_windows`, in turn from the demonstration's
     start state; True if ``subtask`` got done."""
     starts = replay_windows(demo, decoder.horizon)
+    if len(zs) != len(starts):
+        raise ValueError(f"Got {len(zs)} skills for the {len(starts)} windows of replay_windows(demo, {decoder.horizon}).")
     obs = _restore(env, demo, 0)
     # An end-aligned last window overlaps its predecessor: run only the steps the demonstration has left.
     steps = [b - a for a, b in zip(starts, starts[1:])] + [decoder.horizon]
@@ -253,8 +255,8 @@ def one_skill_errors(
     horizon = decoder.horizon
     starts = list(full_windows(demo, horizon))
     zs = posterior_means(decoder, demo, starts, refine_steps)
-    ee_errors, grip_errors = zip(*(window_errors(env, decoder, demo, start, z) for start, z in zip(starts, zs)))
-    return np.asarray(ee_errors), np.asarray(grip_errors)
+    errors = [window_errors(env, decoder, demo, start, z) for start, z in zip(starts, zs)]
+    return np.asarray([e for e, _ in errors]), np.asarray([g for _, g in errors])
 
 
 def window_errors(
