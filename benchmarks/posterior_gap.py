@@ -1,7 +1,8 @@
 """How much of the one-skill error is the posterior network's, and how much the decoder's?
 
 Usage: python benchmarks/posterior_gap.py [--skills SKILLS.pt] [--demos 20] [--subtasks "light switch" ...]
-       [--refine-steps 0 25 50 100 200] [--finetune-steps N --dataset DATA] [--action-noise 0.05]
+       [--refine-steps 0 25 50 100 200] [--finetune-steps N --dataset DATA] [--training-windows N --dataset DATA]
+       [--action-noise 0.05]
 
 For fresh demonstrations of each subtask (the fidelity benchmark's, ``sb3_skip.benchmark.fidelity``),
 each full window's skill z is found in several ways and executed for H steps from the window's
@@ -13,6 +14,10 @@ error on the window's recorded states (the objective itself) and the share of z 
 ``--finetune-steps N``: first train the posterior network alone for N more steps on ``--dataset``
 (the decoder and the prior frozen; the extraction's weighted objective, cosine from 1e-3), the
 other way to close the gap: does more training of the network find the refined means?
+
+``--training-windows N``: also the executed-action error on N windows of the dataset's expert
+trajectories, which the model was trained on. A gap there too says the network underfits its own
+training data; a gap only on fresh demonstrations, that it generalises worse than the decoder.
 """
 
 from __future__ import annotations
@@ -71,6 +76,23 @@ def finetune_posterior(checkpoint: SkillCheckpoint, dataset: str, steps: int, se
         model.eval()
 
 
+def training_window_errors(checkpoint: SkillCheckpoint, dataset: str, windows: int, steps: list[int], seed: int = 0) -> None:
+    """Print the executed-action error of the network's and the refined means on the dataset's expert windows."""
+    from sb3_skip.data.dataset import load_offline_dataset
+    from sb3_skip.skills.windows import WindowSampler
+
+    model, horizon = checkpoint.model, checkpoint.config.horizon
+    sampler = WindowSampler(load_offline_dataset(dataset).select("expert"), horizon)
+    states, actions, _ = sampler.sample(windows, np.random.default_rng(seed))
+    normalized = checkpoint.normalizer(states)
+    print(f"\n{windows} windows of {dataset}'s expert trajectories (training data), executed-action error:")
+    for k in steps:
+        zs = refined_posterior_means(model, normalized, actions, k, bound=checkpoint.latent_scale if k else None)
+        with th.no_grad():
+            error = ((th.tanh(model.decoder(normalized[:, :horizon], zs)) - actions) ** 2).mean()
+        print(f"  K = {k:>3}: {float(error):.4f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--skills", default=None, help="skill checkpoint (default: the embedded default)")
@@ -78,11 +100,12 @@ def main() -> None:
     parser.add_argument("--subtasks", nargs="+", default=list(SUBTASKS), choices=SUBTASKS)
     parser.add_argument("--refine-steps", type=int, nargs="+", default=[0, 25, 50, 100, 200])
     parser.add_argument("--finetune-steps", type=int, default=0, help="train the posterior network alone first")
-    parser.add_argument("--dataset", default=None, help="the skills' training data (for --finetune-steps)")
+    parser.add_argument("--training-windows", type=int, default=0, help="also measure on this many training windows")
+    parser.add_argument("--dataset", default=None, help="the skills' training data (for --finetune-steps, --training-windows)")
     add_action_noise_argument(parser, DEMO_ACTION_NOISE, help="the demonstrations' action noise")
     args = parser.parse_args()
-    if args.finetune_steps and not args.dataset:
-        parser.error("--finetune-steps needs --dataset (the skills' training data).")
+    if (args.finetune_steps or args.training_windows) and not args.dataset:
+        parser.error("--finetune-steps and --training-windows need --dataset (the skills' training data).")
     if min(args.refine_steps) < 0:
         parser.error("--refine-steps must be >= 0.")
     th.set_num_threads(1)
@@ -124,6 +147,8 @@ def main() -> None:
             e = 100 * np.asarray(errors[k])
             cell = f"{np.median(e):.2f} / {np.quantile(e, 0.9):.2f}"
             print(f"{subtask:<15}{k:>5}{cell:>20}{np.mean(action_errors[k]):>14.4f}{np.mean(at_box[k]):>8.3f}", flush=True)
+    if args.training_windows:
+        training_window_errors(checkpoint, args.dataset, args.training_windows, args.refine_steps)
     print(f"\n{time.perf_counter() - start:.0f} s")
 
 
