@@ -40,7 +40,7 @@ from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
 from sb3_skip.skills.defaults import default_skills_path  # noqa: E402
 from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
-from sb3_skip.skills.inference import refined_posterior_means  # noqa: E402
+from sb3_skip.skills.inference import executed_action_error, refined_posterior_means  # noqa: E402
 
 
 def finetune_posterior(checkpoint: SkillCheckpoint, dataset: str, steps: int, seed: int = 0) -> None:
@@ -87,9 +87,9 @@ def training_window_errors(checkpoint: SkillCheckpoint, dataset: str, windows: i
     normalized = checkpoint.normalizer(states)
     print(f"\n{windows} windows of {dataset}'s expert trajectories (training data), executed-action error:")
     for k in steps:
-        zs = refined_posterior_means(model, normalized, actions, k, bound=checkpoint.latent_scale if k else None)
+        zs = refined_posterior_means(model, normalized, actions, k, bound=checkpoint.latent_scale)
         with th.no_grad():
-            error = ((th.tanh(model.decoder(normalized[:, :horizon], zs)) - actions) ** 2).mean()
+            error = executed_action_error(model, normalized, actions, zs).mean()
         print(f"  K = {k:>3}: {float(error):.4f}", flush=True)
 
 
@@ -134,13 +134,9 @@ def main() -> None:
             states, actions = fidelity.demo_windows(demo, starts, horizon)
             normalized = normalizer(states)
             for k in args.refine_steps:
-                if k == 0:  # the network's mean as the benchmark executes it (not clipped to the box)
-                    zs = model.encode_mean(normalized, actions)
-                else:
-                    zs = refined_posterior_means(model, normalized, actions, k, bound=box)
+                zs = refined_posterior_means(model, normalized, actions, k, bound=box)  # K = 0: the network's mean
                 with th.no_grad():
-                    executed = th.tanh(model.decoder(normalized[:, :horizon], zs))
-                action_errors[k] += ((executed - actions) ** 2).mean(dim=(1, 2)).tolist()
+                    action_errors[k] += executed_action_error(model, normalized, actions, zs).tolist()
                 at_box[k].append(float((zs.abs() >= th.as_tensor(box) - 1e-6).float().mean()))
                 errors[k] += [fidelity.window_errors(env, decoder, demo, s, z)[0] for s, z in zip(starts, zs.numpy())]
         for k in args.refine_steps:

@@ -77,9 +77,7 @@ def main() -> None:
 
     def skills(demo, starts, kwargs):
         states, actions = fidelity.demo_windows(demo, starts, horizon)
-        # The network's mean unclipped, as bench_fidelity.py executes it; refined ones inside the box.
-        bound = box if kwargs["steps"] else None
-        return refined_posterior_means(model, normalizer(states), actions, bound=bound, **kwargs).numpy()
+        return refined_posterior_means(model, normalizer(states), actions, bound=box, **kwargs).numpy()
 
     for name, kwargs in settings.items():
         replayed, errors = 0, []

@@ -26,6 +26,8 @@ def test_refinement_lowers_every_windows_error_and_leaves_the_model_as_it_was():
     before = {k: v.clone() for k, v in model.state_dict().items()}
     network = refined_posterior_means(model, states, actions, steps=0)
     assert th.equal(network, model.encode_mean(states, actions))
+    # The network's means stay as they are at 0 steps, whatever the box: the benchmark's default.
+    assert th.equal(network, refined_posterior_means(model, states, actions, steps=0, bound=np.full(4, 1e-3)))
     refined = refined_posterior_means(model, states, actions, steps=50)
     assert (_executed_error(model, states, actions, refined) < _executed_error(model, states, actions, network)).all()
     assert all(th.equal(before[k], v) for k, v in model.state_dict().items())

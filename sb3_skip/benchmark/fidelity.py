@@ -173,9 +173,6 @@ def posterior_means(decoder: SkillDecoder, demo: EpisodeRecord, starts: Sequence
     """
     checkpoint = decoder.checkpoint
     states, actions = demo_windows(demo, starts, decoder.horizon)
-    if refine_steps == 0:
-        with th.no_grad():
-            return checkpoint.model.encode_mean(checkpoint.normalizer(states), actions).numpy()
     return refined_posterior_means(
         checkpoint.model, checkpoint.normalizer(states), actions, refine_steps, bound=checkpoint.latent_scale
     ).numpy()

@@ -50,8 +50,9 @@ def refined_posterior_means(
     :param model: a skill model with a closed-loop decoder
     :param states: normalised states (B, H (+ 1), obs) of the windows
     :param actions: actions (B, H, act) of the windows
-    :param steps: gradient steps (0: the amortised means)
-    :param bound: per-dimension bound of |z| (the skill box); ``None``: unbounded
+    :param steps: gradient steps (0: the network's means as they are, not clipped to ``bound``, so
+        that they are what the fidelity benchmark has always executed)
+    :param bound: per-dimension bound of |z| (the skill box) that refined means keep to; ``None``: unbounded
     :param lr: Adam's step size
     :param samples: 0: score z itself; n > 0: the error's mean over n draws of z + std_q * noise
         (SA-VAE's expected objective under the posterior's own spread; fixed draws, seed 0)
@@ -67,10 +68,10 @@ def refined_posterior_means(
     states = states[:, :horizon]
     with th.no_grad():
         mean, log_std = model.posterior(states, actions)
+    if steps == 0:
+        return mean
     limit = None if bound is None else th.as_tensor(np.asarray(bound), dtype=mean.dtype)
     z = mean.clone() if limit is None else th.maximum(th.minimum(mean, limit), -limit)
-    if steps == 0:
-        return z
     frozen = [p for p in model.decoder.parameters() if p.requires_grad]
     for p in frozen:  # no weight gradients: only z moves
         p.requires_grad_(False)
@@ -107,11 +108,17 @@ def _reconstruction(
     samples: int,
     generator: th.Generator,
 ) -> th.Tensor:
-    """Each window's executed-action error (half the mean square), at z or averaged over draws around it."""
+    """Half of each window's executed-action error, at z or averaged over draws around it."""
     if not samples:
-        return 0.5 * ((th.tanh(model.decoder(states, z)) - actions) ** 2).mean(dim=(1, 2))
+        return 0.5 * executed_action_error(model, states, actions, z)
     noise = th.randn((samples, *z.shape), generator=generator)
     draws = (z[None] + log_std.exp()[None] * noise).reshape(-1, z.shape[1])
-    executed = th.tanh(model.decoder(states.repeat(samples, 1, 1), draws))
-    errors = 0.5 * ((executed - actions.repeat(samples, 1, 1)) ** 2).mean(dim=(1, 2))
+    errors = 0.5 * executed_action_error(model, states.repeat(samples, 1, 1), actions.repeat(samples, 1, 1), draws)
     return errors.reshape(samples, -1).mean(dim=0)
+
+
+def executed_action_error(model: SkillModel, states: th.Tensor, actions: th.Tensor, z: th.Tensor) -> th.Tensor:
+    """Each window's mean squared error of the executed actions tanh(decoder(s_t, z)) on its recorded
+    (normalised) states, shape (B,)."""
+    executed = th.tanh(model.decoder(states[:, : model.config.horizon], z))
+    return ((executed - actions) ** 2).mean(dim=(1, 2))
