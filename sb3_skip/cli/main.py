@@ -154,7 +154,15 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         "resumes when started again with the same settings.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    from sb3_skip.skills.config import CLASSIFIER_INPUTS, DECODER_STATES, LR_SCHEDULES, SAMPLINGS, WEIGHTINGS, ExtractionConfig
+    from sb3_skip.skills.config import (
+        CLASSIFIER_INPUTS,
+        DECODER_STATES,
+        LR_SCHEDULES,
+        POSTERIORS,
+        SAMPLINGS,
+        WEIGHTINGS,
+        ExtractionConfig,
+    )
 
     defaults = ExtractionConfig(dataset="", out="")
     parser.add_argument("--dataset", required=True, help="dataset folder or Minari id (from `sb3-skip collect`)")
@@ -199,6 +207,12 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         default=defaults.decoder_state,
         help="what the closed-loop decoder sees: joint positions (no velocities), or the full observation",
     )
+    parser.add_argument(
+        "--posterior",
+        choices=POSTERIORS,
+        default=defaults.posterior,
+        help="the skill VAE's posterior network: SPiRL's LSTM, or an MLP on the flattened window",
+    )
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
     parser.add_argument(
@@ -238,6 +252,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         kind=args.kind,
         decoder=args.decoder,
         decoder_state=args.decoder_state,
+        posterior=args.posterior,
         steps=args.steps,
         classifier_steps=args.classifier_steps,
         classifier_input=args.classifier_input,

@@ -15,6 +15,8 @@ CLASSIFIER_INPUTS = ("actions", "window")
 LR_SCHEDULES = ("constant", "cosine")
 #: What the closed-loop decoder sees of the state: the joint positions, or the whole observation.
 DECODER_STATES = ("positions", "full")
+#: Posterior networks: SPiRL's LSTM, or an MLP on the flattened window (sb3_skip.skills.model: why).
+POSTERIORS = ("lstm", "mlp")
 
 
 @dataclass
@@ -41,6 +43,8 @@ class ExtractionConfig:
     :param decoder_state: what the closed-loop decoder sees of the state: ``positions`` (robot and
         object joint positions, without the velocities; see :mod:`sb3_skip.skills.model` for why)
         or ``full`` (the whole observation, the default before 2026-12-16)
+    :param posterior: the posterior network, ``lstm`` (SPiRL's) or ``mlp`` (on the flattened window,
+        twice as wide and faster to train; see :mod:`sb3_skip.skills.model`)
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
     :param classifier_input: what the classifier sees of a window: ``actions`` or ``window`` (states
@@ -73,6 +77,7 @@ class ExtractionConfig:
     kind: str = "skills"
     decoder: str = "closed_loop"
     decoder_state: str = "positions"
+    posterior: str = "lstm"
     steps: int = 40_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"
@@ -97,6 +102,10 @@ class ExtractionConfig:
             raise ValueError(f"--lr-schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}.")
         if self.decoder_state not in DECODER_STATES:
             raise ValueError(f"--decoder-state must be one of {DECODER_STATES}, got {self.decoder_state!r}.")
+        if self.posterior not in POSTERIORS:
+            raise ValueError(f"--posterior must be one of {POSTERIORS}, got {self.posterior!r}.")
+        if self.posterior == "mlp" and self.kind != "skills":
+            raise ValueError("--posterior selects the skill VAE's encoder; the flat behaviour prior has none.")
         if self.classifier_input not in CLASSIFIER_INPUTS:
             raise ValueError(f"--classifier-input must be one of {CLASSIFIER_INPUTS}, got {self.classifier_input!r}.")
         if self.teacher not in ("simulated", "store"):

@@ -85,6 +85,7 @@ class SkillExtractor:
             kind=config.kind,
             beta=config.beta,
             hidden=config.hidden,
+            posterior=config.posterior,
         )
         self.model = build_model(self.model_config)
         self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)

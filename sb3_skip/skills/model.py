@@ -3,7 +3,8 @@
 Pertsch, Lee, Lim. "Accelerating Reinforcement Learning with Learned Skill Priors", CoRL 2020;
 Wang et al. "Skill Preferences", CoRL 2021.
 
-- posterior q(z | s_0..H-1, a_0..H-1): embedding, LSTM, diagonal Gaussian from the last output;
+- posterior q(z | s_0..H-1, a_0..H-1): embedding, LSTM, diagonal Gaussian from the last output
+  (SPiRL's), or an MLP on the whole flattened window (``posterior="mlp"``; see below);
 - decoder p(a_t | s_t, z) applied at every step with the current state (closed loop), or SPiRL's
   original open-loop LSTM decoder on (a_{t-1}, z) that never sees the state;
 - skill prior p(z | s_0) fitted to the detached posterior, so it does not shape the encoder;
@@ -32,6 +33,13 @@ from the kitchen's rest state, where every subtask starts alike, it drifts into 
 common first subtasks (the copycat problem of behaviour cloning from history). Measured on the
 hinge cabinet's first skill: executed-action error 0.0046 on the recorded states, 0.16 executed.
 
+The posterior can be an MLP on the flattened window instead of SPiRL's LSTM. The window has a fixed
+length H, so nothing needs recurrence; and the LSTM's ten sequential steps are the slowest part of a
+training step on a CPU (41 ms a step with it, 27 ms with an MLP twice as wide, batch 128, one
+thread). The LSTM posterior underfits its own training windows: a few Adam steps on z alone lower
+their executed-action error by a quarter (``benchmarks/posterior_gap.py --training-windows``).
+Only training runs the posterior; RL acts with the decoder and the prior.
+
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
 change the gradient. LayerNorm is per sample and behaves the same in training and execution.
@@ -45,6 +53,8 @@ from dataclasses import asdict, dataclass
 
 import torch as th
 from torch import nn
+
+from sb3_skip.skills.config import POSTERIORS
 
 LOG_STD_MIN, LOG_STD_MAX = -10.0, 2.0
 
@@ -63,6 +73,8 @@ class SkillModelConfig:
     :param beta: weight of KL(q || N(0, I)), both terms averaged over their dimensions
     :param decoder_state: indices of the state entries the closed-loop decoder sees (``None``: all);
         the kitchen's default skills decode from joint positions only (module docstring: why)
+    :param posterior: ``"lstm"`` (SPiRL's; every checkpoint before 2026-12-17) or ``"mlp"``, an MLP
+        of width ``2 * hidden`` on the flattened window (module docstring: why)
     """
 
     obs_dim: int
@@ -74,10 +86,13 @@ class SkillModelConfig:
     kind: str = "skills"
     beta: float = 1e-4
     decoder_state: tuple[int, ...] | None = None
+    posterior: str = "lstm"
 
     def __post_init__(self) -> None:
         if self.decoder not in ("closed_loop", "open_loop"):
             raise ValueError(f"decoder must be 'closed_loop' or 'open_loop', got {self.decoder!r}.")
+        if self.posterior not in POSTERIORS:
+            raise ValueError(f"posterior must be one of {POSTERIORS}, got {self.posterior!r}.")
         if self.kind not in ("skills", "flat"):
             raise ValueError(f"kind must be 'skills' or 'flat', got {self.kind!r}.")
         if self.decoder_state is not None:
@@ -120,7 +135,7 @@ def gaussian_kl(mean_q: th.Tensor, log_std_q: th.Tensor, mean_p: th.Tensor, log_
 
 
 class SkillPosterior(nn.Module):
-    """q(z | states, actions) over one window."""
+    """q(z | states, actions) over one window: SPiRL's LSTM, read at the last step."""
 
     def __init__(self, config: SkillModelConfig):
         super().__init__()
@@ -131,6 +146,27 @@ class SkillPosterior(nn.Module):
     def forward(self, states: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         out, _ = self.lstm(self.embed(th.cat([states, actions], dim=-1)))
         return gaussian_params(self.head(out[:, -1]))
+
+
+class MlpPosterior(nn.Module):
+    """q(z | states, actions) over one window: an MLP on the whole window, flattened."""
+
+    #: Hidden layers after the first (as :func:`mlp` counts them).
+    LAYERS = 2
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.horizon = config.horizon
+        window = config.horizon * (config.obs_dim + config.action_dim)
+        self.net = mlp(window, 2 * config.latent_dim, 2 * config.hidden, self.LAYERS)
+
+    def forward(self, states: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        if states.shape[1] != self.horizon or actions.shape[1] != self.horizon:
+            raise ValueError(
+                f"the MLP posterior encodes windows of exactly {self.horizon} steps, got {states.shape[1]} states "
+                f"and {actions.shape[1]} actions."
+            )
+        return gaussian_params(self.net(th.cat([states, actions], dim=-1).flatten(1)))
 
 
 class ClosedLoopDecoder(nn.Module):
@@ -212,7 +248,7 @@ class SkillModel(nn.Module):
     def __init__(self, config: SkillModelConfig):
         super().__init__()
         self.config = config
-        self.posterior = SkillPosterior(config)
+        self.posterior = SkillPosterior(config) if config.posterior == "lstm" else MlpPosterior(config)
         self.decoder = ClosedLoopDecoder(config) if config.decoder == "closed_loop" else OpenLoopDecoder(config)
         self.prior = SkillPrior(config)
 
