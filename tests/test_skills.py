@@ -386,9 +386,37 @@ def test_bad_model_settings_and_decoder_states_are_refused():
         ExtractionConfig(dataset="d", out="o", decoder_state="velocities")
 
 
+def test_the_posterior_network_is_a_setting(tmp_path, tiny_dataset):
+    from sb3_skip.skills.model import MlpPosterior, SkillPosterior
+
+    assert isinstance(SkillExtractor(_config(tmp_path, tiny_dataset)).model.posterior, SkillPosterior)
+    extractor = SkillExtractor(_config(tmp_path, tiny_dataset, posterior="mlp"))
+    assert isinstance(extractor.model.posterior, MlpPosterior) and extractor.model_config.posterior == "mlp"
+    with pytest.raises(ValueError, match="--posterior must be one of"):
+        _config(tmp_path, tiny_dataset, posterior="gru")
+    with pytest.raises(ValueError, match="flat behaviour prior has none"):
+        _config(tmp_path, tiny_dataset, posterior="mlp", kind="flat")
+    with pytest.raises(ValueError, match="posterior must be one of"):
+        SkillModelConfig(obs_dim=59, action_dim=9, posterior="gru")
+    with pytest.raises(ValueError, match="windows of exactly 10 steps, got 9 states"):
+        extractor.model.encode_mean(th.randn(2, 9, 59), th.rand(2, 9, 9))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("decoder_kind", ["closed_loop", "open_loop"])
-def test_a_decoder_fitted_to_saturated_actions_reproduces_them_when_executed(decoder_kind):
+def test_an_mlp_posterior_checkpoint_round_trips_and_older_checkpoints_stay_lstm(tmp_path, tiny_dataset):
+    checkpoint = extract_skills(_config(tmp_path, tiny_dataset, posterior="mlp"))
+    loaded = SkillCheckpoint.load(tmp_path / "skills.pt")
+    assert loaded.config.posterior == "mlp" and loaded.config == checkpoint.config
+    window = th.randn(3, 11, 59), th.rand(3, 10, 9)
+    th.testing.assert_close(loaded.model.encode_mean(*window), checkpoint.model.encode_mean(*window))
+    # A config written before the setting existed has no "posterior": it was, and stays, the LSTM.
+    older = {k: v for k, v in checkpoint.config.to_dict().items() if k != "posterior"}
+    assert SkillModelConfig(**older).posterior == "lstm"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("decoder_kind", "posterior"), [("closed_loop", "lstm"), ("open_loop", "lstm"), ("closed_loop", "mlp")])
+def test_a_decoder_fitted_to_saturated_actions_reproduces_them_when_executed(decoder_kind, posterior):
     """The loss scores the executed action tanh(output): saturated commands (|a| = 0.98, as the
     scripted expert's gripper) come out at 0.98 through SkillDecoder, not at tanh(0.98) = 0.75."""
     from sb3_skip.skills.execution import SkillDecoder
@@ -400,7 +428,8 @@ def test_a_decoder_fitted_to_saturated_actions_reproduces_them_when_executed(dec
     actions = th.as_tensor(np.repeat(0.98 * signs, 10, axis=1), dtype=th.float32)  # (8 windows, H, 9)
     states = th.as_tensor(rng.normal(0, 1, size=(8, 11, 59)), dtype=th.float32)
     states[:, :, 9:18] = th.as_tensor(signs, dtype=th.float32)  # the state says which command is due
-    model = SkillModel(SkillModelConfig(obs_dim=59, action_dim=9, hidden=32, decoder=decoder_kind))
+    config = SkillModelConfig(obs_dim=59, action_dim=9, hidden=32, decoder=decoder_kind, posterior=posterior)
+    model = SkillModel(config)
     optimizer = th.optim.Adam(model.parameters(), lr=3e-3)
     for _ in range(300):
         loss = model.window_loss(model.losses(states, actions)).mean()
@@ -419,7 +448,10 @@ def test_a_decoder_fitted_to_saturated_actions_reproduces_them_when_executed(dec
     # decoder's first action depends on z alone and is still learning it after 300 steps.)
     assert np.median(errors) < 0.03, f"median executed-action error {np.median(errors):.3f}"
     if decoder_kind == "closed_loop":
-        assert errors.max() < 0.03, f"executed actions differ from the saturated targets by up to {errors.max():.3f}"
+        # The MLP posterior (64 wide here, on 680 inputs) separates the 8 windows a little later.
+        assert errors.max() < (0.03 if posterior == "lstm" else 0.05), (
+            f"executed actions differ from the saturated targets by up to {errors.max():.3f}"
+        )
 
 
 def test_the_cosine_schedule_decays_the_learning_rate_to_zero(tmp_path, tiny_dataset):
