@@ -389,13 +389,12 @@ def test_bad_model_settings_and_decoder_states_are_refused():
 def test_the_posterior_network_is_a_setting(tmp_path, tiny_dataset):
     from sb3_skip.skills.model import MlpPosterior, SkillPosterior
 
-    assert isinstance(SkillExtractor(_config(tmp_path, tiny_dataset)).model.posterior, SkillPosterior)
-    extractor = SkillExtractor(_config(tmp_path, tiny_dataset, posterior="mlp"))
+    extractor = SkillExtractor(_config(tmp_path, tiny_dataset))  # the default since 2026-12-17
     assert isinstance(extractor.model.posterior, MlpPosterior) and extractor.model_config.posterior == "mlp"
+    lstm = SkillExtractor(_config(tmp_path, tiny_dataset, posterior="lstm"))
+    assert isinstance(lstm.model.posterior, SkillPosterior) and lstm.model_config.posterior == "lstm"
     with pytest.raises(ValueError, match="--posterior must be one of"):
         _config(tmp_path, tiny_dataset, posterior="gru")
-    with pytest.raises(ValueError, match="flat behaviour prior has none"):
-        _config(tmp_path, tiny_dataset, posterior="mlp", kind="flat")
     with pytest.raises(ValueError, match="posterior must be one of"):
         SkillModelConfig(obs_dim=59, action_dim=9, posterior="gru")
     with pytest.raises(ValueError, match="windows of exactly 10 steps, got 9 states"):
@@ -404,7 +403,7 @@ def test_the_posterior_network_is_a_setting(tmp_path, tiny_dataset):
 
 @pytest.mark.slow
 def test_an_mlp_posterior_checkpoint_round_trips_and_older_checkpoints_stay_lstm(tmp_path, tiny_dataset):
-    checkpoint = extract_skills(_config(tmp_path, tiny_dataset, posterior="mlp"))
+    checkpoint = extract_skills(_config(tmp_path, tiny_dataset))
     loaded = SkillCheckpoint.load(tmp_path / "skills.pt")
     assert loaded.config.posterior == "mlp" and loaded.config == checkpoint.config
     window = th.randn(3, 11, 59), th.rand(3, 10, 9)

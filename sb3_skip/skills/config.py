@@ -43,8 +43,9 @@ class ExtractionConfig:
     :param decoder_state: what the closed-loop decoder sees of the state: ``positions`` (robot and
         object joint positions, without the velocities; see :mod:`sb3_skip.skills.model` for why)
         or ``full`` (the whole observation, the default before 2026-12-16)
-    :param posterior: the posterior network, ``lstm`` (SPiRL's) or ``mlp`` (on the flattened window,
-        twice as wide and faster to train; see :mod:`sb3_skip.skills.model`)
+    :param posterior: the posterior network, ``mlp`` (on the flattened window, twice as wide and
+        faster to train; the default since 2026-12-17, see :mod:`sb3_skip.skills.model`) or ``lstm``
+        (SPiRL's, the default before); no effect with ``kind="flat"``, which has no posterior
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
     :param classifier_input: what the classifier sees of a window: ``actions`` or ``window`` (states
@@ -77,7 +78,7 @@ class ExtractionConfig:
     kind: str = "skills"
     decoder: str = "closed_loop"
     decoder_state: str = "positions"
-    posterior: str = "lstm"
+    posterior: str = "mlp"
     steps: int = 40_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"
@@ -104,8 +105,6 @@ class ExtractionConfig:
             raise ValueError(f"--decoder-state must be one of {DECODER_STATES}, got {self.decoder_state!r}.")
         if self.posterior not in POSTERIORS:
             raise ValueError(f"--posterior must be one of {POSTERIORS}, got {self.posterior!r}.")
-        if self.posterior == "mlp" and self.kind != "skills":
-            raise ValueError("--posterior selects the skill VAE's encoder; the flat behaviour prior has none.")
         if self.classifier_input not in CLASSIFIER_INPUTS:
             raise ValueError(f"--classifier-input must be one of {CLASSIFIER_INPUTS}, got {self.classifier_input!r}.")
         if self.teacher not in ("simulated", "store"):

@@ -36,9 +36,10 @@ hinge cabinet's first skill: executed-action error 0.0046 on the recorded states
 The posterior can be an MLP on the flattened window instead of SPiRL's LSTM. The window has a fixed
 length H, so nothing needs recurrence; and the LSTM's ten sequential steps are the slowest part of a
 training step on a CPU (41 ms a step with it, 27 ms with an MLP twice as wide, batch 128, one
-thread). The LSTM posterior underfits its own training windows: a few Adam steps on z alone lower
-their executed-action error by a quarter (``benchmarks/posterior_gap.py --training-windows``).
-Only training runs the posterior; RL acts with the decoder and the prior.
+thread). Only training runs the posterior; RL acts with the decoder and the prior. Measured on the
+kitchen (docs/benchmarks.md, "The MLP posterior"): the same decoder and prior sizes trained with it
+meet every one-skill fidelity bound on 100 fresh demonstrations per subtask, where the LSTM's
+skills missed two, and replay more demonstrations. It is extraction's default since 2026-12-17.
 
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
@@ -73,8 +74,10 @@ class SkillModelConfig:
     :param beta: weight of KL(q || N(0, I)), both terms averaged over their dimensions
     :param decoder_state: indices of the state entries the closed-loop decoder sees (``None``: all);
         the kitchen's default skills decode from joint positions only (module docstring: why)
-    :param posterior: ``"lstm"`` (SPiRL's; every checkpoint before 2026-12-17) or ``"mlp"``, an MLP
-        of width ``2 * hidden`` on the flattened window (module docstring: why)
+    :param posterior: ``"lstm"`` (SPiRL's) or ``"mlp"``, an MLP of width ``2 * hidden`` on the
+        flattened window (module docstring: why). The default here is ``"lstm"`` because checkpoints
+        written before the setting existed (2026-12-17) have no such entry and hold an LSTM;
+        extraction's own default (:class:`~sb3_skip.skills.config.ExtractionConfig`) is ``"mlp"``.
     """
 
     obs_dim: int
