@@ -1,0 +1,52 @@
+"""Time of one skill-model training step with each posterior network, in the same process.
+
+Usage: python benchmarks/bench_posterior_speed.py [--steps 60] [--batch-size 128] [--threads 1]
+
+The kitchen's sizes (59-entry state, 9 actions, H = 10, z in R^10, hidden 128, the decoder on the
+30 joint positions), random windows, RAdam: forward, backward and update of the whole model, so the
+ratio is what the posterior costs an extraction step (the extraction adds its window sampling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch as th
+
+from sb3_skip.envs.kitchen import POSITION_OBS_INDICES
+from sb3_skip.skills import SkillModel, SkillModelConfig
+from sb3_skip.skills.config import POSTERIORS
+
+
+def step_ms(posterior: str, steps: int, batch_size: int) -> float:
+    """Mean milliseconds of one training step, after 10 warm-up steps."""
+    th.manual_seed(0)
+    model = SkillModel(SkillModelConfig(obs_dim=59, action_dim=9, decoder_state=POSITION_OBS_INDICES, posterior=posterior))
+    optimizer = th.optim.RAdam(model.parameters(), lr=1e-3)
+    states, actions = th.randn(batch_size, 11, 59), th.rand(batch_size, 10, 9) * 2 - 1
+    for i in range(steps + 10):
+        if i == 10:
+            start = time.perf_counter()
+        loss = model.window_loss(model.losses(states, actions)).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return (time.perf_counter() - start) / steps * 1000
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=60)
+    parser.add_argument("--batch-size", type=int, default=128)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+    times = {p: step_ms(p, args.steps, args.batch_size) for p in POSTERIORS}
+    print(f"one training step, batch {args.batch_size}, {args.threads} torch thread(s), mean of {args.steps}:")
+    for posterior, ms in times.items():
+        print(f"  {posterior:>5}: {ms:6.1f} ms  ({ms / times['lstm']:.2f} x the LSTM's)")
+
+
+if __name__ == "__main__":
+    main()
