@@ -35,12 +35,13 @@ hinge cabinet's first skill: executed-action error 0.0046 on the recorded states
 
 The posterior can be an MLP on the flattened window instead of SPiRL's LSTM. The window has a fixed
 length H, so nothing needs recurrence; and the LSTM's ten sequential steps are the slowest part of a
-training step on a CPU: with an MLP twice as wide a step takes about two thirds of the time (batch 128, one
-thread; ``benchmarks/bench_posterior_speed.py``). Only training runs the posterior; RL acts with the decoder and the prior. Measured on the
-kitchen (docs/benchmarks.md, "The MLP posterior"): the same decoder and prior sizes trained with it
-(extraction seed 0) meet every one-skill fidelity bound on 100 fresh demonstrations per subtask,
-where the LSTM's skills missed two, and replay 635 of 700 demonstrations (the LSTM's: 616); seed 1's
-replay of two subtasks collapsed. It is extraction's default since 2026-12-17.
+training step on a CPU: with an MLP twice as wide a step takes about two thirds of the time
+(batch 128, one thread; ``benchmarks/bench_posterior_speed.py``). Only training runs the posterior;
+RL acts with the decoder and the prior. Measured on the kitchen (docs/benchmarks.md, "The MLP
+posterior"): the same decoder and prior sizes trained with it (extraction seed 0) meet every
+one-skill fidelity bound on 100 fresh demonstrations per subtask, where the LSTM's skills missed
+two, and replay 635 of 700 demonstrations (the LSTM's: 616); seed 1's replay of two subtasks
+collapsed. It is extraction's default since 2026-12-17.
 
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
