@@ -14,7 +14,7 @@ import time
 
 import torch as th
 
-from sb3_skip.envs.kitchen import POSITION_OBS_INDICES
+from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM, POSITION_OBS_INDICES
 from sb3_skip.skills import SkillModel, SkillModelConfig
 from sb3_skip.skills.config import POSTERIORS
 
@@ -22,9 +22,11 @@ from sb3_skip.skills.config import POSTERIORS
 def step_ms(posterior: str, steps: int, batch_size: int) -> float:
     """Mean milliseconds of one training step, after 10 warm-up steps."""
     th.manual_seed(0)
-    model = SkillModel(SkillModelConfig(obs_dim=59, action_dim=9, decoder_state=POSITION_OBS_INDICES, posterior=posterior))
+    config = SkillModelConfig(obs_dim=OBS_DIM, action_dim=ACTION_DIM, decoder_state=POSITION_OBS_INDICES, posterior=posterior)
+    model = SkillModel(config)
     optimizer = th.optim.RAdam(model.parameters(), lr=1e-3)
-    states, actions = th.randn(batch_size, 11, 59), th.rand(batch_size, 10, 9) * 2 - 1
+    states = th.randn(batch_size, config.horizon + 1, OBS_DIM)
+    actions = th.rand(batch_size, config.horizon, ACTION_DIM) * 2 - 1
     for i in range(steps + 10):
         if i == 10:
             start = time.perf_counter()
