@@ -59,6 +59,8 @@ def report(skills: dict[str, str], demos: dict[str, Sequence[EpisodeRecord]]) ->
         checkpoint = SkillCheckpoint.load(path)
         if checkpoint.config.kind != "skills":
             raise SystemExit(f"{path} is a {checkpoint.config.kind} checkpoint; this benchmark needs skills (a latent prior).")
+        if checkpoint.config.prior_components > 1:
+            raise SystemExit(f"{path} has a mixture prior; this benchmark reads a single Gaussian prior's std.")
         everything = []
         for subtask, episodes in demos.items():
             to_prior, to_unit, std = map(np.concatenate, zip(*(window_divergences(checkpoint, d) for d in episodes)))

@@ -311,6 +311,17 @@ def test_prior_skills_execute_in_the_kitchen(tmp_path, tiny_dataset):
     np.testing.assert_allclose(wide - mean, 3.0 * (z - mean), rtol=1e-4, atol=1e-6)
     with pytest.raises(ValueError, match="prior_std_scale"):
         rollout_prior_skills(env, decoder, seed=0, max_steps=25, prior_std_scale=0.0)
+    # A given first skill is what runs first: the same as executing it by hand from the same reset.
+    given = np.full(checkpoint.config.latent_dim, 0.5, dtype=np.float32)
+    rollout_prior_skills(env, decoder, seed=0, max_steps=decoder.horizon, first_skills=[given])
+    after_given = env.unwrapped.data.qpos.copy()
+    obs, _ = env.reset(seed=0)
+    decoder.start(given)
+    for k in range(decoder.horizon):
+        obs, *_ = env.step(decoder.action(obs, k))
+    np.testing.assert_array_equal(env.unwrapped.data.qpos, after_given)
+    rollout_prior_skills(env, decoder, seed=0, max_steps=decoder.horizon)
+    assert not np.array_equal(env.unwrapped.data.qpos, after_given)
 
 
 def test_labels_given_by_a_person_are_read_from_the_store(tmp_path, tiny_dataset):
@@ -461,3 +472,72 @@ def test_the_cosine_schedule_decays_the_learning_rate_to_zero(tmp_path, tiny_dat
     assert SkillExtractor(constant).learning_rate(20) == pytest.approx(1e-3)
     with pytest.raises(ValueError, match="lr-schedule"):
         _config(tmp_path, tiny_dataset, lr_schedule="linear")
+
+
+def test_a_mixture_prior_fits_two_modes_that_one_gaussian_averages():
+    """From one state, half the skills lie at +2 and half at -2: one Gaussian centres between the
+    modes (where no skill lies), a mixture of two puts a component on each."""
+    from sb3_skip.skills.model import MixturePrior, SkillPrior
+
+    th.manual_seed(0)
+    config = SkillModelConfig(obs_dim=4, action_dim=2, latent_dim=2, hidden=32, prior_components=2)
+    state = th.zeros(256, 4)
+    mean_q = th.cat([th.full((128, 2), 2.0), th.full((128, 2), -2.0)])
+    log_std_q = th.full((256, 2), np.log(0.1))
+    priors = {"gaussian": SkillPrior(config), "mixture": MixturePrior(config)}
+    for prior in priors.values():
+        optimizer = th.optim.Adam(prior.parameters(), lr=3e-3)
+        for _ in range(400):
+            z = mean_q + log_std_q.exp() * th.randn_like(mean_q)
+            loss = prior.divergence(mean_q, log_std_q, z, state).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    with th.no_grad():
+        mean, _ = priors["gaussian"](state[:1])
+        log_weight, means, _ = priors["mixture"](state[:1])
+    assert mean.abs().max() < 0.5
+    assert th.allclose(log_weight.exp(), th.full((1, 2), 0.5), atol=0.1)
+    np.testing.assert_allclose(th.sort(means[0, :, 0]).values.numpy(), [-2.0, 2.0], atol=0.2)
+    z = mean_q + log_std_q.exp() * th.randn_like(mean_q)
+    with th.no_grad():
+        kl = {name: float(prior.divergence(mean_q, log_std_q, z, state).mean()) for name, prior in priors.items()}
+    # The best mixture is off by log(2) per window (each draw belongs to one of two equal components).
+    assert kl["mixture"] < 0.5 < 2.0 < kl["gaussian"]
+
+
+@pytest.mark.slow
+def test_a_mixture_prior_changes_the_prior_alone_and_round_trips(tmp_path, tiny_dataset):
+    from sb3_skip.algos.prior_sac.policies import prior_spec_from_checkpoint
+    from sb3_skip.skills.execution import SkillDecoder
+    from sb3_skip.skills.model import MixturePrior
+
+    gaussian = extract_skills(_config(tmp_path / "one", tiny_dataset, out=str(tmp_path / "one.pt")))
+    mixture = extract_skills(_config(tmp_path / "three", tiny_dataset, out=str(tmp_path / "three.pt"), prior_components=3))
+    assert isinstance(mixture.model.prior, MixturePrior) and mixture.config.prior_components == 3
+    # The prior is fitted to the detached posterior, from a fork of the RNG: the same seed gives the
+    # same posterior and decoder, bit for bit.
+    for part in ("posterior", "decoder"):
+        ours, theirs = getattr(mixture.model, part).state_dict(), getattr(gaussian.model, part).state_dict()
+        assert all(th.equal(ours[k], theirs[k]) for k in theirs)
+    assert mixture.prior_divergence is not None and np.isfinite(mixture.prior_divergence)
+    loaded = SkillCheckpoint.load(tmp_path / "three.pt")
+    assert loaded.config == mixture.config
+    z, state = th.randn(4, 10), th.randn(4, 59)
+    th.testing.assert_close(loaded.model.prior.log_prob(z, state), mixture.model.prior.log_prob(z, state))
+    # Skills drawn from it: seeded, and the deterministic one is the heaviest component's mean.
+    decoder, obs = SkillDecoder(loaded), np.zeros(59)
+    draws = [decoder.sample_prior(obs, np.random.default_rng(1)) for _ in range(2)]
+    np.testing.assert_array_equal(draws[0], draws[1])
+    with th.no_grad():
+        log_weight, means, _ = loaded.model.prior(loaded.normalizer(th.zeros(1, 59)))
+    np.testing.assert_allclose(
+        decoder.sample_prior(obs, np.random.default_rng(1), deterministic=True), means[0, log_weight[0].argmax()].numpy()
+    )
+    with pytest.raises(ValueError, match="mixture of 3 Gaussians.*--prior-components 1"):
+        prior_spec_from_checkpoint(loaded)
+    with pytest.raises(ValueError, match="--prior-components must be an integer >= 1"):
+        _config(tmp_path, tiny_dataset, prior_components=0)
+    # Older checkpoints have no such entry: they hold one Gaussian.
+    older = {k: v for k, v in gaussian.config.to_dict().items() if k != "prior_components"}
+    assert SkillModelConfig(**older).prior_components == 1

@@ -213,6 +213,12 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         default=defaults.posterior,
         help="the skill VAE's posterior network: SPiRL's LSTM, or an MLP on the flattened window",
     )
+    parser.add_argument(
+        "--prior-components",
+        type=_positive_int,
+        default=defaults.prior_components,
+        help="the skill prior: 1 = one diagonal Gaussian (SPiRL's), K > 1 = a mixture of K (not yet usable by PriorSAC)",
+    )
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
     parser.add_argument(
@@ -253,6 +259,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         decoder=args.decoder,
         decoder_state=args.decoder_state,
         posterior=args.posterior,
+        prior_components=args.prior_components,
         steps=args.steps,
         classifier_steps=args.classifier_steps,
         classifier_input=args.classifier_input,

@@ -46,6 +46,9 @@ class ExtractionConfig:
     :param posterior: the posterior network, ``mlp`` (on the flattened window, twice as wide and
         faster to train; the default since 2026-12-17, see :mod:`sb3_skip.skills.model`) or ``lstm``
         (SPiRL's, the default before); no effect with ``kind="flat"``, which has no posterior
+    :param prior_components: the skill prior's mixture components: 1 is SPiRL's diagonal Gaussian,
+        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC needs 1 for now); no effect
+        with ``kind="flat"``
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
     :param classifier_input: what the classifier sees of a window: ``actions`` or ``window`` (states
@@ -79,6 +82,7 @@ class ExtractionConfig:
     decoder: str = "closed_loop"
     decoder_state: str = "positions"
     posterior: str = "mlp"
+    prior_components: int = 1
     steps: int = 40_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"
@@ -105,6 +109,8 @@ class ExtractionConfig:
             raise ValueError(f"--decoder-state must be one of {DECODER_STATES}, got {self.decoder_state!r}.")
         if self.posterior not in POSTERIORS:
             raise ValueError(f"--posterior must be one of {POSTERIORS}, got {self.posterior!r}.")
+        if isinstance(self.prior_components, bool) or not isinstance(self.prior_components, int) or self.prior_components < 1:
+            raise ValueError(f"--prior-components must be an integer >= 1, got {self.prior_components!r}.")
         if self.classifier_input not in CLASSIFIER_INPUTS:
             raise ValueError(f"--classifier-input must be one of {CLASSIFIER_INPUTS}, got {self.classifier_input!r}.")
         if self.teacher not in ("simulated", "store"):

@@ -7,6 +7,7 @@ the open-loop decoder unrolls its action sequence from z alone.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +17,7 @@ import torch as th
 
 from sb3_skip.envs.kitchen import SUBTASK_QPOS_INDICES, SUBTASKS, subtasks_done
 from sb3_skip.skills.checkpoint import SkillCheckpoint
-from sb3_skip.skills.model import OpenLoopDecoder
+from sb3_skip.skills.model import MixturePrior, OpenLoopDecoder
 
 
 class NumpyMLP:
@@ -89,9 +90,18 @@ class SkillDecoder:
     ) -> np.ndarray:
         """A skill z ~ p(z | s) for one observation (the mean if ``deterministic``).
 
+        A mixture prior first draws a component by its weight (``deterministic``: the heaviest one).
+
         ``std_scale`` multiplies the prior's std, as PriorSAC's ``prior_std_scale`` does for its warm-up.
         """
-        mean, log_std = self.model.prior(self._state(obs))
+        prior = self.model.prior
+        if isinstance(prior, MixturePrior):
+            log_weight, means, log_stds = prior(self._state(obs))
+            weight = log_weight[0].double().exp().numpy()
+            k = int(weight.argmax()) if deterministic else int(rng.choice(len(weight), p=weight / weight.sum()))
+            mean, log_std = means[:, k], log_stds[:, k]
+        else:
+            mean, log_std = prior(self._state(obs))
         if deterministic:
             return mean[0].numpy()
         noise = th.as_tensor(rng.standard_normal(mean.shape), dtype=th.float32)
@@ -139,6 +149,7 @@ def rollout_prior_skills(
     deterministic: bool = False,
     reset_options: dict[str, Any] | None = None,
     prior_std_scale: float = 1.0,
+    first_skills: Sequence[np.ndarray] = (),
 ) -> PriorRolloutResult:
     """One episode of skills drawn from the learned prior, each executed for H steps (no RL).
 
@@ -152,6 +163,8 @@ def rollout_prior_skills(
     :param reset_options: passed to ``env.reset``, e.g. ``{"qpos": ..., "qvel": ...}`` to start
         from a recorded state (subtasks already done there are not counted)
     :param prior_std_scale: the prior's std times this (PriorSAC's ``prior_std_scale``)
+    :param first_skills: skills to execute first, in turn, before the prior's (e.g. a demonstration's
+        first posterior skills: what a prior that chose that demonstration's mode would start with)
     """
     if not (math.isfinite(prior_std_scale) and prior_std_scale > 0):
         raise ValueError(f"prior_std_scale must be a finite number > 0, got {prior_std_scale!r}.")
@@ -161,9 +174,14 @@ def rollout_prior_skills(
     start = data.qpos.copy()
     done_at_start = set(subtasks_done(start))
     completed: list[str] = []
-    steps, ordered, terminated = 0, 0, False
+    steps, ordered, terminated, skills = 0, 0, False, 0
     while steps < max_steps and not terminated:
-        decoder.start(decoder.sample_prior(obs, rng, deterministic, prior_std_scale))
+        if skills < len(first_skills):
+            z = first_skills[skills]
+        else:
+            z = decoder.sample_prior(obs, rng, deterministic, prior_std_scale)
+        decoder.start(z)
+        skills += 1
         for k in range(decoder.horizon):
             obs, _, terminated, _, info = env.step(decoder.action(obs, k))
             steps += 1

@@ -35,7 +35,7 @@ from sb3_skip.feedback.trajectory_teacher import SourceTeacher
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
 from sb3_skip.skills.config import ExtractionConfig
-from sb3_skip.skills.model import SkillModelConfig, build_model, gaussian_kl
+from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 
 
@@ -86,6 +86,7 @@ class SkillExtractor:
             beta=config.beta,
             hidden=config.hidden,
             posterior=config.posterior,
+            prior_components=config.prior_components,
         )
         self.model = build_model(self.model_config)
         self.optimizer = th.optim.RAdam(self.model.parameters(), lr=config.lr)
@@ -279,10 +280,9 @@ class SkillExtractor:
             states, actions, _ = self.sampler.sample(256, self.rng)
             with th.no_grad():
                 normalized = self.normalizer(states)
-                mean_q, log_std_q = self.model.posterior(normalized[:, : self.config.horizon], actions)
-                mean_p, log_std_p = self.model.prior(normalized[:, 0])
+                mean_q, _ = self.model.posterior(normalized[:, : self.config.horizon], actions)
             means.append(mean_q.abs())
-            divergences.append(gaussian_kl(mean_q, log_std_q, mean_p, log_std_p).sum(dim=1))
+            divergences.append(self.model.prior_divergence(normalized, actions))
             weights.append(self.window_weights(states, actions))
         means, divergences, weights = th.cat(means).numpy(), th.cat(divergences).numpy(), th.cat(weights).numpy()
         keep = weights >= np.quantile(weights, 0.5) if self.config.weighting != "none" else np.ones(len(weights), bool)

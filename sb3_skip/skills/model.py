@@ -52,6 +52,7 @@ Also here: the single-step Gaussian behaviour prior p(a | s) of the flat-prior b
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import torch as th
@@ -80,6 +81,8 @@ class SkillModelConfig:
         flattened window (module docstring: why). The default here is ``"lstm"`` because checkpoints
         written before the setting existed (2026-12-17) have no such entry and hold an LSTM;
         extraction's own default (:class:`~sb3_skip.skills.config.ExtractionConfig`) is ``"mlp"``.
+    :param prior_components: 1 (SPiRL's diagonal Gaussian prior) or K > 1, a mixture of K diagonal
+        Gaussians (:class:`MixturePrior`; module docstring: why)
     """
 
     obs_dim: int
@@ -92,6 +95,7 @@ class SkillModelConfig:
     beta: float = 1e-4
     decoder_state: tuple[int, ...] | None = None
     posterior: str = "lstm"
+    prior_components: int = 1
 
     def __post_init__(self) -> None:
         if self.decoder not in ("closed_loop", "open_loop"):
@@ -100,6 +104,8 @@ class SkillModelConfig:
             raise ValueError(f"posterior must be one of {POSTERIORS}, got {self.posterior!r}.")
         if self.kind not in ("skills", "flat"):
             raise ValueError(f"kind must be 'skills' or 'flat', got {self.kind!r}.")
+        if isinstance(self.prior_components, bool) or not isinstance(self.prior_components, int) or self.prior_components < 1:
+            raise ValueError(f"prior_components must be an integer >= 1, got {self.prior_components!r}.")
         if self.decoder_state is not None:
             self.decoder_state = tuple(int(i) for i in self.decoder_state)
             if not self.decoder_state or min(self.decoder_state) < 0 or max(self.decoder_state) >= self.obs_dim:
@@ -131,6 +137,11 @@ def gaussian_params(output: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     """Split a network output into mean and clamped log-std."""
     mean, log_std = output.chunk(2, dim=-1)
     return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+
+def gaussian_log_prob(z: th.Tensor, mean: th.Tensor, log_std: th.Tensor) -> th.Tensor:
+    """log N(z; mean, diag(std^2)), summed over the last dimension."""
+    return (-0.5 * ((z - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(dim=-1)
 
 
 def gaussian_kl(mean_q: th.Tensor, log_std_q: th.Tensor, mean_p: th.Tensor, log_std_p: th.Tensor) -> th.Tensor:
@@ -241,6 +252,43 @@ class SkillPrior(nn.Module):
     def forward(self, state: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         return gaussian_params(self.net(state))
 
+    def divergence(self, mean_q: th.Tensor, log_std_q: th.Tensor, z: th.Tensor, state: th.Tensor) -> th.Tensor:
+        """KL(q || p(. | state)) averaged over the latent dimensions, shape (B,); analytic (``z`` is unused)."""
+        mean_p, log_std_p = self(state)
+        return gaussian_kl(mean_q, log_std_q, mean_p, log_std_p).mean(dim=1)
+
+
+class MixturePrior(nn.Module):
+    """p(z | s_0) as a mixture of K diagonal Gaussians whose weights, means and stds depend on the state.
+
+    :param config: sizes; ``config.prior_components`` is K
+    """
+
+    def __init__(self, config: SkillModelConfig):
+        super().__init__()
+        self.components, self.latent_dim = config.prior_components, config.latent_dim
+        self.net = mlp(config.obs_dim, self.components * (1 + 2 * config.latent_dim), config.hidden, 6)
+
+    def forward(self, state: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Log mixture weights (B, K), means and log-stds (B, K, latent)."""
+        out = self.net(state)
+        logits, params = out[:, : self.components], out[:, self.components :]
+        mean, log_std = gaussian_params(params.reshape(-1, self.components, 2 * self.latent_dim))
+        return logits.log_softmax(dim=-1), mean, log_std
+
+    def log_prob(self, z: th.Tensor, state: th.Tensor) -> th.Tensor:
+        """log p(z | state) for skills (B, latent), shape (B,)."""
+        log_weight, mean, log_std = self(state)
+        return th.logsumexp(log_weight + gaussian_log_prob(z[:, None], mean, log_std), dim=-1)
+
+    def divergence(self, mean_q: th.Tensor, log_std_q: th.Tensor, z: th.Tensor, state: th.Tensor) -> th.Tensor:
+        """KL(q || p(. | state)) averaged over the latent dimensions, shape (B,), estimated at one draw z ~ q.
+
+        Its gradient is that of the cross-entropy -log p(z | state): maximum likelihood of the
+        posterior's draws (no closed form exists for a mixture).
+        """
+        return (gaussian_log_prob(z, mean_q, log_std_q) - self.log_prob(z, state)) / self.latent_dim
+
 
 class SkillModel(nn.Module):
     """Skill VAE (posterior + decoder) with a learned state-conditioned skill prior.
@@ -255,7 +303,13 @@ class SkillModel(nn.Module):
         self.config = config
         self.posterior = SkillPosterior(config) if config.posterior == "lstm" else MlpPosterior(config)
         self.decoder = ClosedLoopDecoder(config) if config.decoder == "closed_loop" else OpenLoopDecoder(config)
-        self.prior = SkillPrior(config)
+        self.prior: SkillPrior | MixturePrior = SkillPrior(config)
+        if config.prior_components > 1:
+            # Drawn from a fork of the RNG, after the one-Gaussian prior's draws: the posterior and
+            # decoder then train exactly as beside that prior (same seed, same noise), so a mixture
+            # changes the prior alone (a test checks it).
+            with th.random.fork_rng(devices=[]):
+                self.prior = MixturePrior(config)
 
     def losses(self, states: th.Tensor, actions: th.Tensor, generator: th.Generator | None = None) -> dict[str, th.Tensor]:
         """Per-window loss terms for states (B, H + 1, obs) and actions (B, H, act), each of shape (B,)."""
@@ -268,13 +322,31 @@ class SkillModel(nn.Module):
         # averaged over time and action dims (module docstring: why not the raw output).
         reconstruction = 0.5 * ((executed - actions) ** 2).mean(dim=(1, 2))
         kl = gaussian_kl(mean_q, log_std_q, th.zeros_like(mean_q), th.zeros_like(log_std_q)).mean(dim=1)
-        mean_p, log_std_p = self.prior(states[:, 0])
-        prior = gaussian_kl(mean_q.detach(), log_std_q.detach(), mean_p, log_std_p).mean(dim=1)
+        prior = self.prior.divergence(mean_q.detach(), log_std_q.detach(), z.detach(), states[:, 0])
         return {"reconstruction": reconstruction, "kl": kl, "prior": prior}
 
     def window_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:
         """The whole loss of each window (before weighting)."""
         return terms["reconstruction"] + self.config.beta * terms["kl"] + terms["prior"]
+
+    @th.no_grad()
+    def prior_divergence(self, states: th.Tensor, actions: th.Tensor, draws: int = 16, seed: int = 0) -> th.Tensor:
+        """KL(q(z | window) || p(z | s_0)) summed over the latent dimensions, per window, shape (B,).
+
+        Analytic for the Gaussian prior; for a mixture the mean of ``draws`` one-draw estimates
+        (draws from a generator seeded with ``seed``, so the global RNG is not touched).
+        """
+        horizon = self.config.horizon
+        mean_q, log_std_q = self.posterior(states[:, :horizon], actions)
+        if isinstance(self.prior, SkillPrior):
+            mean_p, log_std_p = self.prior(states[:, 0])
+            return gaussian_kl(mean_q, log_std_q, mean_p, log_std_p).sum(dim=1)
+        generator = th.Generator().manual_seed(seed)
+        estimates = []
+        for _ in range(draws):
+            z = mean_q + log_std_q.exp() * th.randn(mean_q.shape, generator=generator)
+            estimates.append(self.prior.divergence(mean_q, log_std_q, z, states[:, 0]))
+        return th.stack(estimates).mean(dim=0) * self.config.latent_dim
 
     @th.no_grad()
     def encode_mean(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:

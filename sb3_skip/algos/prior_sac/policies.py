@@ -36,6 +36,12 @@ def prior_spec_from_checkpoint(
             f"prior_std_scale={std_scale!r}: the factor on the prior's std must be a number > 0 (1 = the prior as learned)."
         )
     config = checkpoint.config
+    if config.kind == "skills" and config.prior_components > 1:
+        raise ValueError(
+            f"This skill checkpoint's prior is a mixture of {config.prior_components} Gaussians, and PriorSAC "
+            "regularises toward one Gaussian (an analytic KL, an actor that starts as a copy of the prior): use skills "
+            "extracted with --prior-components 1 (the default)."
+        )
     if config.kind == "skills":
         out_dim, hidden, layers = config.latent_dim, config.hidden, 6
         if scale is None:
