@@ -189,3 +189,59 @@ def test_the_zoo_s_search_space_samples_arguments_that_build_a_prior_sac(skills)
     assert params == chosen
     model = _model(skills, **{k: v for k, v in params.items() if k != "batch_size"})
     assert model.policy.prior_spec["std_scale"] == 1.5 and model.target_divergence == 2.0
+
+
+@pytest.fixture(scope="module")
+def mixture_skills():
+    th.manual_seed(0)
+    config = SkillModelConfig(obs_dim=59, action_dim=9, prior_components=3)
+    model = build_model(config).eval()
+    return SkillCheckpoint(config, model, StateNormalizer(mean=np.zeros(59), std=np.ones(59)), latent_scale=np.full(10, 2.0))
+
+
+def test_the_divergence_to_a_mixture_of_equal_components_estimates_the_gaussian_kl(mixture_skills):
+    # D = -H(pi) - log p(u) at u ~ pi: averaged over draws, a mixture of three copies of one
+    # Gaussian must give that Gaussian's analytic KL.
+    model = _moved_away_from_the_prior(_model(mixture_skills))
+    obs = th.randn(1, 59).expand(20_000, -1)
+    with th.no_grad():
+        mean_pi, log_std_pi, _ = model.policy.actor.get_action_dist_params(obs)
+        _, means, log_stds = model.policy.prior(obs)
+        copies = (th.full((20_000, 3), -np.log(3.0)), means[:, :1].expand(-1, 3, -1), log_stds[:, :1].expand(-1, 3, -1))
+        one = model.policy.divergence_between(mean_pi, log_std_pi, (means[:, 0], log_stds[:, 0]), 1e9, 1e-6)
+        draws = mean_pi + log_std_pi.exp() * th.randn_like(mean_pi)
+        estimate = model.policy.divergence_between(mean_pi, log_std_pi, copies, 1e9, 1e-6, draws)
+    assert one[0] > 1.0  # far enough from 0 to mean something
+    assert abs(float(estimate.mean() - one[0])) < 0.03 * float(one[0])
+    with pytest.raises(ValueError, match="pass gaussian_actions"):
+        model.policy.divergence_between(mean_pi, log_std_pi, copies, 1e9, 1e-6)
+
+
+def test_a_mixture_prior_s_actor_is_fitted_to_it_before_rl_and_round_trips(mixture_skills, tmp_path):
+    model = _model(mixture_skills, target_divergence=1.0, prior_fit_steps=300)
+    # The actor (one Gaussian) starts from the prior's hidden layers, not its mixture output layer.
+    prior_layers, actor_layers = model.policy.prior.net.state_dict(), model.policy.actor.body.net.state_dict()
+    last = f"{len(model.policy.prior.net) - 1}."
+    assert all(th.equal(actor_layers[k], v) for k, v in prior_layers.items() if not k.startswith(last))
+    assert actor_layers[f"{last}weight"].shape[0] == 20 and prior_layers[f"{last}weight"].shape[0] == 3 * 21
+    obs = th.randn(256, 59)
+    with th.no_grad():
+        th.manual_seed(0)
+        before = model.policy.divergence(obs, 1e9, 0.05).mean()
+        warm_up = model.policy.sample_prior(obs)
+    assert warm_up.shape == (256, 10) and warm_up.abs().max() <= 1
+    model.learn(total_timesteps=60)
+    assert model._actor_fitted
+    with th.no_grad():
+        th.manual_seed(0)
+        after = model.policy.divergence(obs, 1e9, 0.05).mean()
+    assert after < 0.5 * before
+    model.save(tmp_path / "mixture.zip")
+    loaded = PriorSAC.load(tmp_path / "mixture.zip")
+    assert loaded._actor_fitted and loaded.policy.prior.components == 3  # a resumed run does not fit again
+    sample = np.random.default_rng(0).normal(size=(5, 59))
+    np.testing.assert_allclose(
+        loaded.predict(sample, deterministic=True)[0], model.predict(sample, deterministic=True)[0], atol=1e-6
+    )
+    with pytest.raises(ValueError, match="prior_fit_steps"):
+        _model(mixture_skills, prior_fit_steps=-1)

@@ -534,8 +534,7 @@ def test_a_mixture_prior_changes_the_prior_alone_and_round_trips(tmp_path, tiny_
     np.testing.assert_allclose(
         decoder.sample_prior(obs, np.random.default_rng(1), deterministic=True), means[0, log_weight[0].argmax()].numpy()
     )
-    with pytest.raises(ValueError, match="mixture of 3 Gaussians.*--prior-components 1"):
-        prior_spec_from_checkpoint(loaded)
+    assert prior_spec_from_checkpoint(loaded)["components"] == 3
     with pytest.raises(ValueError, match="--prior-components must be an integer >= 1"):
         _config(tmp_path, tiny_dataset, prior_components=0)
     # Older checkpoints have no such entry: they hold one Gaussian.

@@ -19,7 +19,7 @@ from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, Actor, SACP
 from torch import nn
 
 from sb3_skip.skills.checkpoint import SkillCheckpoint
-from sb3_skip.skills.model import mlp
+from sb3_skip.skills.model import gaussian_log_prob, gaussian_params, mlp
 
 
 def prior_spec_from_checkpoint(
@@ -36,12 +36,6 @@ def prior_spec_from_checkpoint(
             f"prior_std_scale={std_scale!r}: the factor on the prior's std must be a number > 0 (1 = the prior as learned)."
         )
     config = checkpoint.config
-    if config.kind == "skills" and config.prior_components > 1:
-        raise ValueError(
-            f"This skill checkpoint's prior is a mixture of {config.prior_components} Gaussians, and PriorSAC "
-            "regularises toward one Gaussian (an analytic KL, an actor that starts as a copy of the prior): use skills "
-            "extracted with --prior-components 1 (the default)."
-        )
     if config.kind == "skills":
         out_dim, hidden, layers = config.latent_dim, config.hidden, 6
         if scale is None:
@@ -60,6 +54,7 @@ def prior_spec_from_checkpoint(
         "clip": float(checkpoint.normalizer.clip),
         "scale": np.broadcast_to(np.asarray(scale, dtype=np.float32), (out_dim,)).tolist(),
         "std_scale": float(std_scale),
+        "components": config.prior_components if config.kind == "skills" else 1,
     }
 
 
@@ -70,14 +65,17 @@ def prior_state_dict(checkpoint: SkillCheckpoint) -> dict[str, th.Tensor]:
 
 
 class PriorNetwork(nn.Module):
-    """A state-conditioned diagonal Gaussian with the prior's architecture and normalisation.
+    """A state-conditioned diagonal Gaussian, or mixture of them, with the prior's architecture and normalisation.
 
-    :param spec: from :func:`prior_spec_from_checkpoint`
+    :param spec: from :func:`prior_spec_from_checkpoint`; ``spec["components"]`` > 1 is a mixture
+        (absent from models saved before mixtures existed: one Gaussian)
     """
 
     def __init__(self, spec: dict[str, Any]):
         super().__init__()
-        self.net = mlp(spec["obs_dim"], 2 * spec["out_dim"], spec["hidden"], spec["layers"])
+        self.components, self.out_dim = int(spec.get("components", 1)), spec["out_dim"]
+        outputs = 2 * self.out_dim if self.components == 1 else self.components * (1 + 2 * self.out_dim)
+        self.net = mlp(spec["obs_dim"], outputs, spec["hidden"], spec["layers"])
         self.register_buffer("obs_mean", th.tensor(spec["mean"]))
         self.register_buffer("obs_std", th.tensor(spec["std"]))
         self.register_buffer("log_scale", th.log(th.tensor(spec["scale"])))
@@ -85,11 +83,18 @@ class PriorNetwork(nn.Module):
         # A plain number, not a buffer, so that models saved before the option existed still load.
         self.log_std_scale = math.log(spec.get("std_scale", 1.0))
 
-    def forward(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Mean and log-std in the actor's (scaled pre-tanh) space."""
+    def forward(self, obs: th.Tensor) -> tuple[th.Tensor, ...]:
+        """Mean and log-std in the actor's (scaled pre-tanh) space; for a mixture the log weights (B, K)
+        and each component's mean and log-std (B, K, out)."""
         x = th.clamp((obs.float() - self.obs_mean) / self.obs_std, -self.clip, self.clip)
-        mean, log_std = self.net(x).chunk(2, dim=-1)
-        return mean / self.log_scale.exp(), log_std - self.log_scale + self.log_std_scale
+        out = self.net(x)
+        if self.components == 1:
+            mean, log_std = out.chunk(2, dim=-1)
+            return mean / self.log_scale.exp(), log_std - self.log_scale + self.log_std_scale
+        # The same split and clamp as the skill model's MixturePrior.
+        log_weight = out[:, : self.components].log_softmax(dim=-1)
+        mean, log_std = gaussian_params(out[:, self.components :].reshape(-1, self.components, 2 * self.out_dim))
+        return log_weight, mean / self.log_scale.exp(), log_std - self.log_scale + self.log_std_scale
 
 
 class PriorActor(Actor):
@@ -103,7 +108,8 @@ class PriorActor(Actor):
         if self.use_sde:
             raise ValueError("Prior-regularised SAC does not support gSDE (use_sde=True).")
         self.prior_spec = prior_spec
-        self.body = PriorNetwork(prior_spec)
+        # One Gaussian, even beside a mixture prior (whose hidden layers it then starts from).
+        self.body = PriorNetwork({**prior_spec, "components": 1})
         # SAC's own trunk and heads are replaced by the prior-shaped network.
         self.latent_pi, self.mu, self.log_std = nn.Identity(), nn.Identity(), nn.Identity()
 
@@ -163,44 +169,69 @@ class PriorSACPolicy(SACPolicy):
         return data
 
     def load_prior_weights(self, weights: dict[str, th.Tensor]) -> None:
-        """Set the frozen prior's weights and start the actor as a copy of it."""
+        """Set the frozen prior's weights and start the actor as a copy of it.
+
+        A mixture prior's actor takes its hidden layers only: its output layer (one Gaussian) is
+        fitted to the prior before RL (:meth:`PriorSAC.fit_actor_to_prior`).
+        """
         self.prior.net.load_state_dict(weights)
-        self.actor.body.net.load_state_dict(weights)
+        if self.prior.components == 1:
+            self.actor.body.net.load_state_dict(weights)
+            return
+        last = f"{len(self.prior.net) - 1}."
+        missing, unexpected = self.actor.body.net.load_state_dict(
+            {k: v for k, v in weights.items() if not k.startswith(last)}, strict=False
+        )
+        if unexpected or sorted(missing) != [f"{last}bias", f"{last}weight"]:
+            raise RuntimeError(f"The actor's layers do not match the prior's hidden layers: {missing} {unexpected}.")
 
     def divergence(self, obs: th.Tensor, kl_cap: float, prior_std_floor: float) -> th.Tensor:
-        """KL(pi(.|s) || p(.|s)) per state, analytic in the pre-tanh space, capped.
+        """KL(pi(.|s) || p(.|s)) per state in the pre-tanh space, capped: analytic for a Gaussian prior,
+        for a mixture estimated at one reparameterised draw of the actor (see :meth:`divergence_between`).
 
         The prior's std is floored (in the prior's own units) so that off-distribution states,
         where it may predict its minimum std, cannot blow the divergence up.
         """
         mean_pi, log_std_pi, _ = self.actor.get_action_dist_params(obs)
-        return self.divergence_from_params(obs, mean_pi, log_std_pi, kl_cap, prior_std_floor)
-
-    def divergence_from_params(
-        self, obs: th.Tensor, mean_pi: th.Tensor, log_std_pi: th.Tensor, kl_cap: float, prior_std_floor: float
-    ) -> th.Tensor:
-        """:meth:`divergence` for actor parameters already computed on ``obs``."""
-        mean_p, log_std_p = self.prior(obs)
-        return self.divergence_between(mean_pi, log_std_pi, mean_p, log_std_p, kl_cap, prior_std_floor)
+        gaussian_actions = None if self.prior.components == 1 else mean_pi + log_std_pi.exp() * th.randn_like(mean_pi)
+        return self.divergence_between(mean_pi, log_std_pi, self.prior(obs), kl_cap, prior_std_floor, gaussian_actions)
 
     def divergence_between(
         self,
         mean_pi: th.Tensor,
         log_std_pi: th.Tensor,
-        mean_p: th.Tensor,
-        log_std_p: th.Tensor,
+        prior: tuple[th.Tensor, ...],
         kl_cap: float,
         prior_std_floor: float,
+        gaussian_actions: th.Tensor | None = None,
     ) -> th.Tensor:
-        """:meth:`divergence` from both Gaussians' parameters (the prior's as :class:`PriorNetwork` gives them)."""
+        """:meth:`divergence` from the actor's Gaussian and the prior's parameters (as :class:`PriorNetwork` gives them).
+
+        A mixture has no closed-form KL: it is -H(pi) - log p(u) at ``gaussian_actions`` u ~ pi
+        (pre-tanh, reparameterised), the entropy analytic, so only the cross-entropy is sampled.
+        """
         floor = math.log(prior_std_floor) - self.prior.log_scale
-        log_std_p = th.maximum(log_std_p, floor)
-        var_pi, var_p = (2 * log_std_pi).exp(), (2 * log_std_p).exp()
-        kl = log_std_p - log_std_pi + (var_pi + (mean_pi - mean_p) ** 2) / (2 * var_p) - 0.5
-        return kl.sum(dim=-1).clamp(max=kl_cap)
+        if len(prior) == 2:
+            mean_p, log_std_p = prior
+            log_std_p = th.maximum(log_std_p, floor)
+            var_pi, var_p = (2 * log_std_pi).exp(), (2 * log_std_p).exp()
+            kl = log_std_p - log_std_pi + (var_pi + (mean_pi - mean_p) ** 2) / (2 * var_p) - 0.5
+            return kl.sum(dim=-1).clamp(max=kl_cap)
+        if gaussian_actions is None:
+            raise ValueError("The divergence to a mixture prior is estimated at a draw u ~ pi: pass gaussian_actions.")
+        log_weight, mean_p, log_std_p = prior
+        log_p = th.logsumexp(log_weight + gaussian_log_prob(gaussian_actions[:, None], mean_p, th.maximum(log_std_p, floor)), -1)
+        entropy = (log_std_pi + 0.5 * math.log(2 * math.pi * math.e)).sum(dim=-1)
+        return (-entropy - log_p).clamp(max=kl_cap)
 
     @th.no_grad()
     def sample_prior(self, obs: th.Tensor) -> th.Tensor:
-        """Actions in [-1, 1] drawn from the prior (tanh of a Gaussian sample)."""
-        mean, log_std = self.prior(obs)
+        """Actions in [-1, 1] drawn from the prior (tanh of a Gaussian sample; a mixture's component by weight)."""
+        prior = self.prior(obs)
+        if len(prior) == 2:
+            mean, log_std = prior
+        else:
+            log_weight, means, log_stds = prior
+            pick, rows = th.multinomial(log_weight.exp(), 1)[:, 0], th.arange(obs.shape[0], device=obs.device)
+            mean, log_std = means[rows, pick], log_stds[rows, pick]
         return th.tanh(mean + log_std.exp() * th.randn_like(mean))

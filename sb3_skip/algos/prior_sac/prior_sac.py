@@ -6,7 +6,13 @@ Pertsch, Lee, Lim. "Accelerating Reinforcement Learning with Learned Skill Prior
 SAC with the entropy bonus replaced by the divergence D(s) = KL(pi(.|s) || p(.|s)) to a frozen
 learned prior: critic target ``r + gamma (1 - d) [min Q'(s', a') - alpha D(s')]``, actor loss
 ``alpha D(s) - min Q(s, a~)``, and alpha tuned so that D stays near a target divergence. The actor
-starts as a copy of the prior and warm-up actions are sampled from the prior. With a skill
+starts as a copy of the prior and warm-up actions are sampled from the prior.
+
+SPiRL's prior is one Gaussian, and D is its analytic KL to the actor's. A mixture prior (skills
+extracted with ``--prior-components K``, :class:`~sb3_skip.skills.model.MixturePrior`) has a mode
+per way to go on from a state, where one Gaussian sits between them; D is then estimated at the
+actor's reparameterised draw (-H(pi) - log p(u), the entropy analytic), and the actor, still one
+Gaussian, starts from the prior's hidden layers and is fitted to the prior before RL. With a skill
 checkpoint the actions are skills (use it on :class:`~sb3_skip.wrappers.SkillEnv`); with a flat
 behaviour-prior checkpoint (``sb3-skip extract --model flat``) they are atomic actions: the
 flat-prior baseline.
@@ -66,6 +72,8 @@ class PriorSAC(SAC):
         Skills extracted with a low KL weight have a narrow prior (docs/design.md section 6): 2 lets
         the agent reach skills the prior ranks unlikely; 1 = the prior as learned
     :param latent_scale: override of the checkpoint's action-box scale
+    :param prior_fit_steps: with a mixture prior (skills extracted with ``--prior-components K``), the
+        actor's gradient steps on D(s) alone before RL (:meth:`fit_actor_to_prior`); unused otherwise
     :param kwargs: everything else as for SB3's ``SAC`` (``ent_coef`` and ``target_entropy`` are unused)
     """
 
@@ -84,6 +92,7 @@ class PriorSAC(SAC):
         prior_std_floor: float = 0.05,
         prior_std_scale: float = 1.0,
         latent_scale: float | None = None,
+        prior_fit_steps: int = 1000,
         learning_rate: float | Schedule = 3e-4,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -93,6 +102,12 @@ class PriorSAC(SAC):
         self.learn_alpha = learn_alpha
         self.kl_cap = kl_cap
         self.prior_std_floor = prior_std_floor
+        if isinstance(prior_fit_steps, bool) or not isinstance(prior_fit_steps, int) or prior_fit_steps < 0:
+            raise ValueError(
+                f"prior_fit_steps={prior_fit_steps!r}: the actor's fit to a mixture prior takes an integer >= 0 steps."
+            )
+        self.prior_fit_steps = prior_fit_steps
+        self._actor_fitted = False
         self._skills = None
         policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
         if _init_setup_model:
@@ -133,19 +148,42 @@ class PriorSAC(SAC):
             return self.policy.unscale_action(scaled), scaled
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
-    def act_and_diverge(self, obs: th.Tensor, prior: tuple[th.Tensor, th.Tensor] | None = None) -> tuple[th.Tensor, th.Tensor]:
+    def act_and_diverge(
+        self, obs: th.Tensor, prior: tuple[th.Tensor, ...] | None = None, kl_cap: float | None = None
+    ) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised actions a~pi(.|s) and D(s) (shape (B, 1)) from one actor pass.
 
         :param obs: the states
-        :param prior: the prior's mean and log-std on ``obs`` when already computed
+        :param prior: the prior's parameters on ``obs`` (what ``policy.prior`` gives) when already computed
+        :param kl_cap: another cap on D than ``self.kl_cap``
         """
         mean, log_std, _ = self.actor.get_action_dist_params(obs)
         actions = self.actor.action_dist.actions_from_params(mean, log_std)  # the log-prob is not needed
-        if prior is None:
-            divergence = self.policy.divergence_from_params(obs, mean, log_std, self.kl_cap, self.prior_std_floor)
-        else:
-            divergence = self.policy.divergence_between(mean, log_std, *prior, self.kl_cap, self.prior_std_floor)
+        prior = self.policy.prior(obs) if prior is None else prior
+        cap = self.kl_cap if kl_cap is None else kl_cap
+        divergence = self.policy.divergence_between(
+            mean, log_std, prior, cap, self.prior_std_floor, self.actor.action_dist.gaussian_actions
+        )
         return actions, divergence.reshape(-1, 1)
+
+    def fit_actor_to_prior(self, batch_size: int) -> None:
+        """Fit a mixture prior's actor to the prior before RL: ``prior_fit_steps`` steps on D(s) alone.
+
+        The actor is one Gaussian and starts from the prior's hidden layers with a fresh output
+        layer. Minimising KL(pi || p) is mode-seeking, so it settles on one of the prior's modes in
+        each state rather than between them (a Gaussian between the modes would run blended skills,
+        which do nothing). The replay buffer then holds the warm-up's prior-sampled transitions.
+        """
+        for _ in range(self.prior_fit_steps):
+            obs = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env).observations
+            # Uncapped: a capped state would have no gradient, and the fresh layer starts far from the prior.
+            _, divergence = self.act_and_diverge(obs, kl_cap=math.inf)
+            self.actor.optimizer.zero_grad()
+            divergence.mean().backward()
+            self.actor.optimizer.step()
+        self._actor_fitted = True
+        if self.prior_fit_steps:
+            self.logger.record("train/prior_fit_divergence", float(divergence.detach().mean()))
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)
@@ -153,15 +191,17 @@ class PriorSAC(SAC):
         if self.alpha_optimizer is not None:
             optimizers.append(self.alpha_optimizer)
         self._update_learning_rate(optimizers)
+        if self.policy.prior.components > 1 and not getattr(self, "_actor_fitted", False):
+            self.fit_actor_to_prior(batch_size)
         alphas, alpha_losses, divergences, actor_losses, critic_losses = [], [], [], [], []
         for gradient_step in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             discounts = data.discounts if data.discounts is not None else self.gamma
             # The frozen prior on s and s' in one pass: the update's only extra cost over SAC's.
             with th.no_grad():
-                prior_mean, prior_log_std = self.policy.prior(th.cat([data.observations, data.next_observations]))
+                prior = self.policy.prior(th.cat([data.observations, data.next_observations]))
             n = data.observations.shape[0]
-            prior_now, prior_next = (prior_mean[:n], prior_log_std[:n]), (prior_mean[n:], prior_log_std[n:])
+            prior_now, prior_next = tuple(p[:n] for p in prior), tuple(p[n:] for p in prior)
             actions_pi, divergence = self.act_and_diverge(data.observations, prior_now)
             alpha = th.exp(self.log_alpha.detach())
             alphas.append(alpha.item())
