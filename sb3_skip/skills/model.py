@@ -7,7 +7,8 @@ Wang et al. "Skill Preferences", CoRL 2021.
   (SPiRL's), or an MLP on the whole flattened window (``posterior="mlp"``; see below);
 - decoder p(a_t | s_t, z) applied at every step with the current state (closed loop), or SPiRL's
   original open-loop LSTM decoder on (a_{t-1}, z) that never sees the state;
-- skill prior p(z | s_0) fitted to the detached posterior, so it does not shape the encoder;
+- skill prior p(z | s_0) fitted to the detached posterior, so it does not shape the encoder: one
+  diagonal Gaussian (SPiRL's) or a mixture of K (``prior_components``; see below);
 - beta-VAE loss. Every term of a window's loss is multiplied by that window's weight.
 
 The decoder is trained as it is executed. Execution squashes the decoder's output with tanh
@@ -42,6 +43,21 @@ posterior"): the same decoder and prior sizes trained with it (extraction seed 0
 one-skill fidelity bound on 100 fresh demonstrations per subtask, where the LSTM's skills missed
 two, and replay 635 of 700 demonstrations (the LSTM's: 616); seed 1's replay of two subtasks
 collapsed. It is extraction's default since 2026-12-17.
+
+The prior can be a mixture of K diagonal Gaussians (``prior_components``; SPiRL's is one). Every
+kitchen episode starts from the same state, and the demonstrations go on from it to one of seven
+subtasks, so the posterior skills of their first windows form up to seven tight groups. One
+Gaussian fitted by KL(q || p) (mode-covering) centres between the groups, and a draw from it lies
+inside none of them: a blended skill that does no subtask. Measured on the default skills of
+2026-12-17 (``benchmarks/prior_modes.py``, task k, 200 episodes): the prior's own skills did the
+kettle in 6; the same episodes started with the first skill of a random demonstration that began
+with the kettle did it in 190, and with that of a random demonstration of any first subtask (what a
+mixture with one component per group would draw) in 57. The same holds wherever several
+subtasks may come next. A mixture is fitted by maximum likelihood of the detached posterior's
+draws (its KL has no closed form; the one-draw estimate's gradient is the cross-entropy's). Its
+parameters come from a fork of the RNG, after the one-Gaussian prior's draws, and nothing of the
+prior reaches the posterior or the decoder, so an extraction of the same seed trains the same
+posterior and decoder bit for bit: the mixture changes the prior alone.
 
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
