@@ -5,7 +5,8 @@ Usage: python benchmarks/prior_rollouts.py SKILLS.pt [SKILLS.pt ...] [--task k] 
 ``bench_fidelity.py`` rolls out 50 episodes per task from seed 2000 beside its demonstrations; a share
 such as "the kettle in 10% of episodes" is then known only to about +-4 episodes. This runs
 :func:`sb3_skip.benchmark.fidelity.prior_task_rollouts` alone, on as many episodes (and other seeds)
-as asked, and prints per checkpoint how many episodes did each of the task's subtasks (any order).
+as asked, and prints per checkpoint how many episodes did each of the task's subtasks (any order),
+the subtasks per episode done in the task's order (what the task reward counts) and the success rate.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ def main() -> None:
     for path in args.skills:
         result = fidelity.prior_task_rollouts(SkillDecoder(SkillCheckpoint.load(path)), args.task, args.episodes, seed=args.seed)
         counts = ", ".join(f"{s} {n}" for s, n in result["episodes_completing_each_subtask"].items())
-        print(f"{path}: {counts or 'no subtask'}")
+        ordered = f"ordered subtasks per episode {result['ordered_subtasks_per_episode']:.2f}, success {result['success']:.2f}"
+        print(f"{path}: {counts or 'no subtask'}; {ordered}")
 
 
 if __name__ == "__main__":
