@@ -217,7 +217,7 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         "--prior-components",
         type=_positive_int,
         default=defaults.prior_components,
-        help="the skill prior: 1 = one diagonal Gaussian (SPiRL's), K > 1 = a mixture of K (not yet usable by PriorSAC)",
+        help="the skill prior: 1 = one diagonal Gaussian (SPiRL's), K > 1 = a mixture of K Gaussians",
     )
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)

@@ -47,7 +47,7 @@ class ExtractionConfig:
         faster to train; the default since 2026-12-17, see :mod:`sb3_skip.skills.model`) or ``lstm``
         (SPiRL's, the default before); no effect with ``kind="flat"``, which has no posterior
     :param prior_components: the skill prior's mixture components: 1 is SPiRL's diagonal Gaussian,
-        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC needs 1 for now); no effect
+        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC takes either); no effect
         with ``kind="flat"``
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
