@@ -9,6 +9,7 @@ from test_skill_env import FakeKitchen
 
 from sb3_skip.algos import PriorSAC
 from sb3_skip.skills import SkillCheckpoint, SkillModelConfig, StateNormalizer, build_model
+from sb3_skip.skills.model import gaussian_kl
 from sb3_skip.wrappers import SkillEnv
 
 
@@ -218,23 +219,26 @@ def test_the_divergence_to_a_mixture_of_equal_components_estimates_the_gaussian_
 
 
 def test_a_mixture_prior_s_actor_is_fitted_to_it_before_rl_and_round_trips(mixture_skills, tmp_path):
-    model = _model(mixture_skills, target_divergence=1.0, prior_fit_steps=300)
+    model = _model(mixture_skills, target_divergence=1.0, prior_fit_steps=500)
     # The actor (one Gaussian) starts from the prior's hidden layers, not its mixture output layer.
     prior_layers, actor_layers = model.policy.prior.net.state_dict(), model.policy.actor.body.net.state_dict()
     last = f"{len(model.policy.prior.net) - 1}."
     assert all(th.equal(actor_layers[k], v) for k, v in prior_layers.items() if not k.startswith(last))
     assert actor_layers[f"{last}weight"].shape[0] == 20 and prior_layers[f"{last}weight"].shape[0] == 3 * 21
     obs = th.randn(256, 59)
+
+    def distance_to_the_moments():
+        mean, log_std, _ = model.policy.actor.get_action_dist_params(obs)
+        return gaussian_kl(*model.policy.prior_moments(obs), mean, log_std).sum(-1).mean()
+
     with th.no_grad():
-        th.manual_seed(0)
-        before = model.policy.divergence(obs, 1e9, 0.05).mean()
+        before = distance_to_the_moments()
         warm_up = model.policy.sample_prior(obs)
     assert warm_up.shape == (256, 10) and warm_up.abs().max() <= 1
     model.learn(total_timesteps=60)
     assert model._actor_fitted
     with th.no_grad():
-        th.manual_seed(0)
-        after = model.policy.divergence(obs, 1e9, 0.05).mean()
+        after = distance_to_the_moments()
     assert after < 0.5 * before
     model.save(tmp_path / "mixture.zip")
     loaded = PriorSAC.load(tmp_path / "mixture.zip")
@@ -245,3 +249,16 @@ def test_a_mixture_prior_s_actor_is_fitted_to_it_before_rl_and_round_trips(mixtu
     )
     with pytest.raises(ValueError, match="prior_fit_steps"):
         _model(mixture_skills, prior_fit_steps=-1)
+
+
+def test_a_mixture_s_moments_are_its_mean_and_variance(mixture_skills):
+    model = _model(mixture_skills)
+    obs = th.randn(4, 59)
+    with th.no_grad():
+        log_weight, means, log_stds = model.policy.prior(obs)
+        mean, log_std = model.policy.prior_moments(obs)
+        pick = th.multinomial(log_weight.exp(), 200_000, replacement=True)
+        rows = th.arange(4)[:, None]
+        draws = means[rows, pick] + log_stds[rows, pick].exp() * th.randn(4, 200_000, 10)
+    th.testing.assert_close(mean, draws.mean(dim=1), atol=0.02, rtol=0)
+    th.testing.assert_close(log_std.exp(), draws.std(dim=1), atol=0.02, rtol=0.02)

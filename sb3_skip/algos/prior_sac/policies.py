@@ -172,7 +172,7 @@ class PriorSACPolicy(SACPolicy):
         """Set the frozen prior's weights and start the actor as a copy of it.
 
         A mixture prior's actor takes its hidden layers only: its output layer (one Gaussian) is
-        fitted to the prior before RL (:meth:`PriorSAC.fit_actor_to_prior`).
+        fitted to the mixture's moments before RL (:meth:`PriorSAC.fit_actor_to_prior`).
         """
         self.prior.net.load_state_dict(weights)
         if self.prior.components == 1:
@@ -223,6 +223,18 @@ class PriorSACPolicy(SACPolicy):
         log_p = th.logsumexp(log_weight + gaussian_log_prob(gaussian_actions[:, None], mean_p, th.maximum(log_std_p, floor)), -1)
         entropy = (log_std_pi + 0.5 * math.log(2 * math.pi * math.e)).sum(dim=-1)
         return (-entropy - log_p).clamp(max=kl_cap)
+
+    def prior_moments(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Mean and log-std of the Gaussian with the prior's first two moments per dimension (the prior
+        itself when it is one Gaussian)."""
+        prior = self.prior(obs)
+        if len(prior) == 2:
+            return prior
+        log_weight, means, log_stds = prior
+        weight = log_weight.exp()[..., None]
+        mean = (weight * means).sum(dim=1)
+        variance = (weight * ((2 * log_stds).exp() + (means - mean[:, None]) ** 2)).sum(dim=1)
+        return mean, 0.5 * variance.log()
 
     @th.no_grad()
     def sample_prior(self, obs: th.Tensor) -> th.Tensor:

@@ -12,7 +12,7 @@ SPiRL's prior is one Gaussian, and D is its analytic KL to the actor's. A mixtur
 extracted with ``--prior-components K``, :class:`~sb3_skip.skills.model.MixturePrior`) has a mode
 per way to go on from a state, where one Gaussian sits between them; D is then estimated at the
 actor's reparameterised draw (-H(pi) - log p(u), the entropy analytic), and the actor, still one
-Gaussian, starts from the prior's hidden layers and is fitted to the prior before RL. With a skill
+Gaussian, starts from the prior's hidden layers and is fitted to the mixture's moments before RL. With a skill
 checkpoint the actions are skills (use it on :class:`~sb3_skip.wrappers.SkillEnv`); with a flat
 behaviour-prior checkpoint (``sb3-skip extract --model flat``) they are atomic actions: the
 flat-prior baseline.
@@ -34,6 +34,7 @@ from torch.nn import functional as F
 
 from sb3_skip.algos.prior_sac.policies import PriorSACPolicy, prior_spec_from_checkpoint, prior_state_dict
 from sb3_skip.skills.checkpoint import SkillCheckpoint
+from sb3_skip.skills.model import gaussian_kl
 
 
 def resolve_target_divergence(target_divergence: float | str, skills: SkillCheckpoint) -> float:
@@ -73,7 +74,7 @@ class PriorSAC(SAC):
         the agent reach skills the prior ranks unlikely; 1 = the prior as learned
     :param latent_scale: override of the checkpoint's action-box scale
     :param prior_fit_steps: with a mixture prior (skills extracted with ``--prior-components K``), the
-        actor's gradient steps on D(s) alone before RL (:meth:`fit_actor_to_prior`); unused otherwise
+        actor's gradient steps toward the prior before RL (:meth:`fit_actor_to_prior`); unused otherwise
     :param kwargs: everything else as for SB3's ``SAC`` (``ent_coef`` and ``target_entropy`` are unused)
     """
 
@@ -92,7 +93,7 @@ class PriorSAC(SAC):
         prior_std_floor: float = 0.05,
         prior_std_scale: float = 1.0,
         latent_scale: float | None = None,
-        prior_fit_steps: int = 1000,
+        prior_fit_steps: int = 2000,
         learning_rate: float | Schedule = 3e-4,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -148,42 +149,43 @@ class PriorSAC(SAC):
             return self.policy.unscale_action(scaled), scaled
         return super()._sample_action(learning_starts, action_noise, n_envs)
 
-    def act_and_diverge(
-        self, obs: th.Tensor, prior: tuple[th.Tensor, ...] | None = None, kl_cap: float | None = None
-    ) -> tuple[th.Tensor, th.Tensor]:
+    def act_and_diverge(self, obs: th.Tensor, prior: tuple[th.Tensor, ...] | None = None) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised actions a~pi(.|s) and D(s) (shape (B, 1)) from one actor pass.
 
         :param obs: the states
         :param prior: the prior's parameters on ``obs`` (what ``policy.prior`` gives) when already computed
-        :param kl_cap: another cap on D than ``self.kl_cap``
         """
         mean, log_std, _ = self.actor.get_action_dist_params(obs)
         actions = self.actor.action_dist.actions_from_params(mean, log_std)  # the log-prob is not needed
         prior = self.policy.prior(obs) if prior is None else prior
-        cap = self.kl_cap if kl_cap is None else kl_cap
         divergence = self.policy.divergence_between(
-            mean, log_std, prior, cap, self.prior_std_floor, self.actor.action_dist.gaussian_actions
+            mean, log_std, prior, self.kl_cap, self.prior_std_floor, self.actor.action_dist.gaussian_actions
         )
         return actions, divergence.reshape(-1, 1)
 
     def fit_actor_to_prior(self, batch_size: int) -> None:
-        """Fit a mixture prior's actor to the prior before RL: ``prior_fit_steps`` steps on D(s) alone.
+        """Fit a mixture prior's actor to the prior before RL: ``prior_fit_steps`` steps on the warm-up's states.
 
         The actor is one Gaussian and starts from the prior's hidden layers with a fresh output
-        layer. Minimising KL(pi || p) is mode-seeking, so it settles on one of the prior's modes in
-        each state rather than between them (a Gaussian between the modes would run blended skills,
-        which do nothing). The replay buffer then holds the warm-up's prior-sampled transitions.
+        layer, fitted to the mixture's moments (the Gaussian closest to the prior in KL(p || pi);
+        the loss is that Gaussian's analytic KL to the actor, a regression). Where one mode
+        dominates, as in most states, that is the mode; where several subtasks may come next it
+        lies between them, as a one-Gaussian prior's copy would, and every mode is then downhill in
+        D for the critic to choose among. On the kitchen's mixture skills 2,000 steps of this fit
+        leave D at 2.8 nats, where as many steps on D itself (mode-seeking, sampled) leave 4.9.
         """
         for _ in range(self.prior_fit_steps):
             obs = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env).observations
-            # Uncapped: a capped state would have no gradient, and the fresh layer starts far from the prior.
-            _, divergence = self.act_and_diverge(obs, kl_cap=math.inf)
+            with th.no_grad():
+                target_mean, target_log_std = self.policy.prior_moments(obs)
+            mean, log_std, _ = self.actor.get_action_dist_params(obs)
+            loss = gaussian_kl(target_mean, target_log_std, mean, log_std).sum(dim=-1).mean()
             self.actor.optimizer.zero_grad()
-            divergence.mean().backward()
+            loss.backward()
             self.actor.optimizer.step()
         self._actor_fitted = True
         if self.prior_fit_steps:
-            self.logger.record("train/prior_fit_divergence", float(divergence.detach().mean()))
+            self.logger.record("train/prior_fit_kl", float(loss.detach()))
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)
