@@ -172,7 +172,8 @@ class PriorSAC(SAC):
         dominates, as in most states, that is the mode; where several subtasks may come next it
         lies between them, as a one-Gaussian prior's copy would, and every mode is then downhill in
         D for the critic to choose among. On the kitchen's mixture skills 2,000 steps of this fit
-        leave D at 2.8 nats, where as many steps on D itself (mode-seeking, sampled) leave 4.9.
+        leave D at 2.9 nats, where as many steps on D itself (mode-seeking, sampled) leave 5.0
+        (``benchmarks/actor_fit.py``).
         """
         for _ in range(self.prior_fit_steps):
             obs = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env).observations
