@@ -7,7 +7,7 @@ With a mixture prior the actor cannot start as a copy of the prior; it takes the
 layers and a fresh output layer, fitted before RL on states of the dataset (every 10th, expert and
 random alike), batch 256, the actor's optimiser (Adam 3e-4):
 
-- ``moments`` (what :meth:`~sb3_skip.algos.PriorSAC.fit_actor_to_prior` does): the analytic KL from
+- ``moments`` (:meth:`~sb3_skip.algos.PriorSAC.moments_fit_loss`, what ``fit_actor_to_prior`` does): the analytic KL from
   the mixture's moment-matched Gaussian to the actor, a regression;
 - ``mode``: D itself, KL(pi || p) estimated at the actor's draw (mode-seeking).
 
@@ -30,7 +30,6 @@ from sb3_skip.algos import PriorSAC  # noqa: E402
 from sb3_skip.data.dataset import load_offline_dataset  # noqa: E402
 from sb3_skip.envs.kitchen import KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
-from sb3_skip.skills.model import gaussian_kl  # noqa: E402
 from sb3_skip.wrappers import SkillEnv  # noqa: E402
 
 REPORT_AT = (250, 500, 1000, 2000, 4000, 8000)
@@ -41,12 +40,10 @@ def fit(model: PriorSAC, states: np.ndarray, how: str, steps: int, rng: np.rando
     start = time.perf_counter()
     for step in range(1, steps + 1):
         obs = th.as_tensor(states[rng.integers(len(states), size=256)])
-        mean, log_std, _ = model.actor.get_action_dist_params(obs)
         if how == "moments":
-            with th.no_grad():
-                target = model.policy.prior_moments(obs)
-            loss = gaussian_kl(*target, mean, log_std).sum(dim=-1).mean()
+            loss = model.moments_fit_loss(obs)
         else:
+            mean, log_std, _ = model.actor.get_action_dist_params(obs)
             draws = mean + log_std.exp() * th.randn_like(mean)
             loss = model.policy.divergence_between(
                 mean, log_std, model.policy.prior(obs), np.inf, model.prior_std_floor, draws

@@ -280,9 +280,9 @@ class SkillExtractor:
             states, actions, _ = self.sampler.sample(256, self.rng)
             with th.no_grad():
                 normalized = self.normalizer(states)
-                mean_q, _ = self.model.posterior(normalized[:, : self.config.horizon], actions)
+                mean_q, log_std_q = self.model.posterior(normalized[:, : self.config.horizon], actions)
             means.append(mean_q.abs())
-            divergences.append(self.model.prior_divergence(normalized, actions))
+            divergences.append(self.model.prior_divergence(mean_q, log_std_q, normalized[:, 0]))
             weights.append(self.window_weights(states, actions))
         means, divergences, weights = th.cat(means).numpy(), th.cat(divergences).numpy(), th.cat(weights).numpy()
         keep = weights >= np.quantile(weights, 0.5) if self.config.weighting != "none" else np.ones(len(weights), bool)

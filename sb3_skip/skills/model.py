@@ -155,6 +155,14 @@ def gaussian_params(output: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
 
+def mixture_params(output: th.Tensor, components: int) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """Split a network output (B, K * (1 + 2 * latent)) into log mixture weights (B, K) and each
+    component's mean and clamped log-std (B, K, latent)."""
+    log_weight = output[:, :components].log_softmax(dim=-1)
+    mean, log_std = gaussian_params(output[:, components:].reshape(output.shape[0], components, -1))
+    return log_weight, mean, log_std
+
+
 def gaussian_log_prob(z: th.Tensor, mean: th.Tensor, log_std: th.Tensor) -> th.Tensor:
     """log N(z; mean, diag(std^2)), summed over the last dimension."""
     return (-0.5 * ((z - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(dim=-1)
@@ -287,10 +295,7 @@ class MixturePrior(nn.Module):
 
     def forward(self, state: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Log mixture weights (B, K), means and log-stds (B, K, latent)."""
-        out = self.net(state)
-        logits, params = out[:, : self.components], out[:, self.components :]
-        mean, log_std = gaussian_params(params.reshape(-1, self.components, 2 * self.latent_dim))
-        return logits.log_softmax(dim=-1), mean, log_std
+        return mixture_params(self.net(state), self.components)
 
     def log_prob(self, z: th.Tensor, state: th.Tensor) -> th.Tensor:
         """log p(z | state) for skills (B, latent), shape (B,)."""
@@ -346,22 +351,25 @@ class SkillModel(nn.Module):
         return terms["reconstruction"] + self.config.beta * terms["kl"] + terms["prior"]
 
     @th.no_grad()
-    def prior_divergence(self, states: th.Tensor, actions: th.Tensor, draws: int = 16, seed: int = 0) -> th.Tensor:
+    def prior_divergence(
+        self, mean_q: th.Tensor, log_std_q: th.Tensor, state: th.Tensor, draws: int = 16, seed: int = 0
+    ) -> th.Tensor:
         """KL(q(z | window) || p(z | s_0)) summed over the latent dimensions, per window, shape (B,).
 
+        :param mean_q: the windows' posterior means (B, latent)
+        :param log_std_q: their log-stds
+        :param state: the windows' (normalised) first states s_0
         Analytic for the Gaussian prior; for a mixture the mean of ``draws`` one-draw estimates
         (draws from a generator seeded with ``seed``, so the global RNG is not touched).
         """
-        horizon = self.config.horizon
-        mean_q, log_std_q = self.posterior(states[:, :horizon], actions)
         if isinstance(self.prior, SkillPrior):
-            mean_p, log_std_p = self.prior(states[:, 0])
+            mean_p, log_std_p = self.prior(state)
             return gaussian_kl(mean_q, log_std_q, mean_p, log_std_p).sum(dim=1)
         generator = th.Generator().manual_seed(seed)
         estimates = []
         for _ in range(draws):
             z = mean_q + log_std_q.exp() * th.randn(mean_q.shape, generator=generator)
-            estimates.append(self.prior.divergence(mean_q, log_std_q, z, states[:, 0]))
+            estimates.append(self.prior.divergence(mean_q, log_std_q, z, state))
         return th.stack(estimates).mean(dim=0) * self.config.latent_dim
 
     @th.no_grad()

@@ -19,7 +19,7 @@ from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, Actor, SACP
 from torch import nn
 
 from sb3_skip.skills.checkpoint import SkillCheckpoint
-from sb3_skip.skills.model import gaussian_log_prob, gaussian_params, mlp
+from sb3_skip.skills.model import gaussian_log_prob, mixture_params, mlp
 
 
 def prior_spec_from_checkpoint(
@@ -91,9 +91,7 @@ class PriorNetwork(nn.Module):
         if self.components == 1:
             mean, log_std = out.chunk(2, dim=-1)
             return mean / self.log_scale.exp(), log_std - self.log_scale + self.log_std_scale
-        # The same split and clamp as the skill model's MixturePrior.
-        log_weight = out[:, : self.components].log_softmax(dim=-1)
-        mean, log_std = gaussian_params(out[:, self.components :].reshape(-1, self.components, 2 * self.out_dim))
+        log_weight, mean, log_std = mixture_params(out, self.components)  # as the skill model's MixturePrior
         return log_weight, mean / self.log_scale.exp(), log_std - self.log_scale + self.log_std_scale
 
 

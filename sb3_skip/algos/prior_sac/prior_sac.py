@@ -178,16 +178,21 @@ class PriorSAC(SAC):
         """
         for _ in range(self.prior_fit_steps):
             obs = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env).observations
-            with th.no_grad():
-                target_mean, target_log_std = self.policy.prior_moments(obs)
-            mean, log_std, _ = self.actor.get_action_dist_params(obs)
-            loss = gaussian_kl(target_mean, target_log_std, mean, log_std).sum(dim=-1).mean()
+            loss = self.moments_fit_loss(obs)
             self.actor.optimizer.zero_grad()
             loss.backward()
             self.actor.optimizer.step()
         self._actor_fitted = True
         if self.prior_fit_steps:
             self.logger.record("train/prior_fit_kl", float(loss.detach()))
+
+    def moments_fit_loss(self, obs: th.Tensor) -> th.Tensor:
+        """The loss of :meth:`fit_actor_to_prior`: the analytic KL from the prior's moment-matched
+        Gaussian to the actor's, summed over dimensions, averaged over ``obs``."""
+        with th.no_grad():
+            target_mean, target_log_std = self.policy.prior_moments(obs)
+        mean, log_std, _ = self.actor.get_action_dist_params(obs)
+        return gaussian_kl(target_mean, target_log_std, mean, log_std).sum(dim=-1).mean()
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)
