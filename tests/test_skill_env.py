@@ -1,5 +1,7 @@
 """The skill env wrapper: env checkers, H atomic steps per skill, early stop, info, bad checkpoints."""
 
+from dataclasses import fields
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -7,6 +9,7 @@ from gymnasium import spaces
 
 from sb3_skip.envs import make_kitchen_task
 from sb3_skip.skills import SkillCheckpoint, SkillModelConfig, StateNormalizer, build_model
+from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.wrappers import SkillEnv
 
 
@@ -85,6 +88,11 @@ def test_the_embedded_default_skills_run_in_the_kitchen():
     # The extraction defaults of 2026-12-16: actions-only classifier, executed-action loss, cosine schedule.
     assert checkpoint.classifier.inputs == checkpoint.info["extraction"]["classifier_input"] == "actions"
     assert checkpoint.info["extraction"]["lr_schedule"] == "cosine"
+    # It was made with every extraction default of today (a changed default needs a re-embedding).
+    made = checkpoint.info["extraction"]
+    defaults = ExtractionConfig(dataset=made["dataset"], out=made["out"])
+    assert {f.name: made[f.name] for f in fields(defaults) if f.name in made and made[f.name] != getattr(defaults, f.name)} == {}
+    assert checkpoint.config.prior_components == 7  # the mixture prior (one Gaussian before 2026-12-18)
     env = SkillEnv(make_kitchen_task("m"))  # no checkpoint given: the embedded default
     obs, _ = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.zeros(10, dtype=np.float32))

@@ -294,7 +294,8 @@ def test_prior_skills_execute_in_the_kitchen(tmp_path, tiny_dataset):
     from sb3_skip.envs import SUBTASKS, KitchenTaskEnv
     from sb3_skip.skills.execution import SkillDecoder, rollout_prior_skills
 
-    checkpoint = extract_skills(_config(tmp_path, tiny_dataset, steps=2, weighting="none"))
+    # One Gaussian: its deterministic skill is the mean the std scale widens about.
+    checkpoint = extract_skills(_config(tmp_path, tiny_dataset, steps=2, weighting="none", prior_components=1))
     env = KitchenTaskEnv(SUBTASKS)
     decoder = SkillDecoder(checkpoint)
     result = rollout_prior_skills(env, decoder, seed=0, max_steps=25)
@@ -512,7 +513,7 @@ def test_a_mixture_prior_changes_the_prior_alone_and_round_trips(tmp_path, tiny_
     from sb3_skip.skills.execution import SkillDecoder
     from sb3_skip.skills.model import MixturePrior
 
-    gaussian = extract_skills(_config(tmp_path / "one", tiny_dataset, out=str(tmp_path / "one.pt")))
+    gaussian = extract_skills(_config(tmp_path / "one", tiny_dataset, out=str(tmp_path / "one.pt"), prior_components=1))
     mixture = extract_skills(_config(tmp_path / "three", tiny_dataset, out=str(tmp_path / "three.pt"), prior_components=3))
     assert isinstance(mixture.model.prior, MixturePrior) and mixture.config.prior_components == 3
     # The prior is fitted to the detached posterior, from a fork of the RNG: the same seed gives the

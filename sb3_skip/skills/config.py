@@ -47,7 +47,8 @@ class ExtractionConfig:
         faster to train; the default since 2026-12-17, see :mod:`sb3_skip.skills.model`) or ``lstm``
         (SPiRL's, the default before); no effect with ``kind="flat"``, which has no posterior
     :param prior_components: the skill prior's mixture components: 1 is SPiRL's diagonal Gaussian,
-        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC takes either); no effect
+        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC takes either). 7, one per
+        kitchen subtask that can come first, is the default since 2026-12-18 (1 before); no effect
         with ``kind="flat"``
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
@@ -82,7 +83,7 @@ class ExtractionConfig:
     decoder: str = "closed_loop"
     decoder_state: str = "positions"
     posterior: str = "mlp"
-    prior_components: int = 1
+    prior_components: int = 7
     steps: int = 40_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"

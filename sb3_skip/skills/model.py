@@ -57,7 +57,9 @@ subtasks may come next. A mixture is fitted by maximum likelihood of the detache
 draws (its KL has no closed form; the one-draw estimate's gradient is the cross-entropy's). Its
 parameters come from a fork of the RNG, after the one-Gaussian prior's draws, and nothing of the
 prior reaches the posterior or the decoder, so an extraction of the same seed trains the same
-posterior and decoder bit for bit: the mixture changes the prior alone.
+posterior and decoder bit for bit: the mixture changes the prior alone. Seven components (one
+per subtask that can come first) are extraction's default since 2026-12-18; the model's own
+default stays one, which is what checkpoints made before hold.
 
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
