@@ -1,6 +1,6 @@
 """Time of one skill-model training step with each posterior network and prior, in the same process.
 
-Usage: python benchmarks/bench_posterior_speed.py [--steps 60] [--batch-size 128] [--threads 1] [--prior-components 1 7]
+Usage: python benchmarks/bench_posterior_speed.py [--steps 60] [--batch-size 128] [--threads 1] [--prior-components 7 ...]
 
 Each posterior with SPiRL's one-Gaussian prior, then the MLP posterior with each mixture of
 ``--prior-components`` K > 1 (the extraction default's 7); ratios against the LSTM's step.

@@ -85,9 +85,7 @@ def test_the_embedded_default_skills_run_in_the_kitchen():
     checkpoint = SkillCheckpoint.load(default_skills_path())
     assert checkpoint.info["extraction"]["weighting"] == "skip"
     assert checkpoint.info["metrics"]["classifier_accuracy_unlabelled"] >= 0.95
-    # The extraction defaults of 2026-12-16: actions-only classifier, executed-action loss, cosine schedule.
     assert checkpoint.classifier.inputs == checkpoint.info["extraction"]["classifier_input"] == "actions"
-    assert checkpoint.info["extraction"]["lr_schedule"] == "cosine"
     # It was made with every extraction default of today (a changed default needs a re-embedding).
     made = checkpoint.info["extraction"]
     defaults = ExtractionConfig(dataset=made["dataset"], out=made["out"])
