@@ -229,6 +229,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.skip_demos < 0 or args.refine_steps < 0:
         parser.error(f"--skip-demos and --refine-steps must be >= 0, got {args.skip_demos} and {args.refine_steps}.")
+    if args.demos < 1:
+        parser.error(
+            f"--demos must be >= 1, got {args.demos}; for the prior rollouts (c) alone use benchmarks/prior_rollouts.py."
+        )
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
     skills = dict(pair.split("=", 1) for pair in args.skills)
