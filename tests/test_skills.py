@@ -541,3 +541,122 @@ def test_a_mixture_prior_changes_the_prior_alone_and_round_trips(tmp_path, tiny_
     # Older checkpoints have no such entry: they hold one Gaussian.
     older = {k: v for k, v in gaussian.config.to_dict().items() if k != "prior_components"}
     assert SkillModelConfig(**older).prior_components == 1
+
+
+# ---- refitting the prior on another dataset (sb3-skip refit-prior) -------------------------------------
+
+
+@pytest.fixture(scope="module")
+def other_dataset(tmp_path_factory):
+    """Other behaviour than tiny_dataset's: its experts' actions sit 0.4 higher, so their skills differ."""
+    rng = np.random.default_rng(1)
+    records = [_episode(rng, "expert") for _ in range(20)] + [_episode(rng, "random") for _ in range(20)]
+    for record in records[:20]:
+        record.actions[:] = np.clip(record.actions + 0.4, -1, 1)
+        record.observations[1:, 9:18] = record.actions + rng.normal(0, 0.01, size=record.actions.shape)
+    return write_dataset(records, tmp_path_factory.mktemp("data") / "tiny-other-v0")
+
+
+def _refit_config(tmp_path, skills, dataset, **kwargs):
+    from sb3_skip.skills.prior_refit import PriorRefitConfig
+
+    defaults = dict(skills=str(skills), dataset=str(dataset), out=str(tmp_path / "refit.pt"), steps=300, batch_size=32)
+    defaults.update(checkpoint_freq=10, log_freq=10, progress=False, **kwargs)
+    return PriorRefitConfig(**defaults)
+
+
+def _divergence_on(checkpoint, dataset, seed=0):
+    """Mean KL(q || p) of the checkpoint's prior over windows of a dataset's expert trajectories."""
+    from sb3_skip.data.dataset import load_offline_dataset
+    from sb3_skip.skills.windows import WindowSampler
+
+    sampler = WindowSampler(load_offline_dataset(dataset).select("expert"), checkpoint.config.horizon)
+    states, actions, _ = sampler.sample(256, np.random.default_rng(seed))
+    normalized = checkpoint.normalizer(states)
+    with th.no_grad():
+        mean_q, log_std_q = checkpoint.model.posterior(normalized[:, : checkpoint.config.horizon], actions)
+    return float(checkpoint.model.prior_divergence(mean_q, log_std_q, normalized[:, 0]).mean())
+
+
+@pytest.mark.slow
+def test_a_refitted_prior_fits_the_new_data_and_keeps_the_skills(tmp_path, tiny_dataset, other_dataset):
+    from sb3_skip.skills.prior_refit import refit_prior
+
+    base_path = tmp_path / "base.pt"
+    extract_skills(_config(tmp_path, tiny_dataset, out=str(base_path), steps=200, prior_components=3))
+    base = SkillCheckpoint.load(base_path)
+    refitted = refit_prior(_refit_config(tmp_path, base_path, other_dataset))
+    loaded = SkillCheckpoint.load(tmp_path / "refit.pt")
+    # The skills are the base's, tensor for tensor; the prior is new and of the same kind.
+    ours, theirs = loaded.model.state_dict(), base.model.state_dict()
+    assert all(th.equal(ours[k], theirs[k]) for k in theirs if not k.startswith("prior."))
+    assert not all(th.equal(ours[k], theirs[k]) for k in theirs if k.startswith("prior."))
+    assert loaded.config == base.config and np.array_equal(loaded.latent_scale, base.latent_scale)
+    assert all(th.equal(a, b) for a, b in zip(loaded.classifier.state_dict().values(), base.classifier.state_dict().values()))
+    # The new prior explains the new data's skills better than the base prior does, and the old
+    # data's worse: it learned from the other dataset.
+    assert _divergence_on(loaded, other_dataset) < 0.8 * _divergence_on(base, other_dataset)
+    assert _divergence_on(loaded, tiny_dataset) > _divergence_on(base, tiny_dataset)
+    refit = loaded.info["prior_refit"]
+    assert refit["episodes"] == 40 and refit["classifier_accuracy"] > 0.9 and not refit["resumed"]
+    assert refitted.prior_divergence == loaded.prior_divergence != base.prior_divergence
+
+
+@pytest.mark.slow
+def test_an_interrupted_prior_refit_resumes_to_the_same_prior(tmp_path, tiny_dataset, other_dataset, monkeypatch):
+    from sb3_skip.skills.prior_refit import PriorRefitter, refit_prior
+
+    base_path = tmp_path / "base.pt"
+    extract_skills(_config(tmp_path, tiny_dataset, out=str(base_path), steps=20))
+    whole = refit_prior(_refit_config(tmp_path / "whole", base_path, other_dataset, steps=40))
+    crashing = PriorRefitter(_refit_config(tmp_path, base_path, other_dataset, steps=40))
+    original = crashing.train_step
+
+    def crash_at_step_25(*batch):
+        if crashing.step == 25:
+            raise KeyboardInterrupt
+        return original(*batch)
+
+    monkeypatch.setattr(crashing, "train_step", crash_at_step_25)
+    with pytest.raises(KeyboardInterrupt):
+        crashing.run()
+    assert not (tmp_path / "refit.pt").exists()  # no checkpoint from a crashed run
+    resumed = refit_prior(_refit_config(tmp_path, base_path, other_dataset, steps=40))
+    assert resumed.info["prior_refit"]["resumed"]
+    ours, theirs = resumed.model.prior.state_dict(), whole.model.prior.state_dict()
+    assert all(th.equal(ours[k], theirs[k]) for k in theirs)  # the same prior as the run never interrupted
+    with pytest.raises(ValueError, match="other settings"):
+        PriorRefitter(_refit_config(tmp_path, base_path, other_dataset, steps=40, seed=1)).try_resume()
+    (tmp_path / "refit.pt.run" / "state.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="not a readable prior-refit state.*delete"):
+        PriorRefitter(_refit_config(tmp_path, base_path, other_dataset, steps=40)).try_resume()
+
+
+def test_bad_prior_refits_are_refused_with_what_to_do(tmp_path, tiny_dataset, capsys):
+    from sb3_skip.cli.main import main
+    from sb3_skip.skills.prior_refit import PriorRefitter
+
+    flat_path = tmp_path / "flat.pt"
+    extract_skills(_config(tmp_path, tiny_dataset, out=str(flat_path), steps=2, kind="flat"))
+    with pytest.raises(ValueError, match="flat behaviour prior"):
+        PriorRefitter(_refit_config(tmp_path, flat_path, tiny_dataset))
+    with pytest.raises(ValueError, match="is the checkpoint being refitted"):
+        _refit_config(tmp_path, flat_path, tiny_dataset, out=str(flat_path))
+    with pytest.raises(ValueError, match="--steps must be >= 1"):
+        _refit_config(tmp_path, flat_path, tiny_dataset, steps=0)
+    code = main(["refit-prior", "--skills", str(tmp_path / "missing.pt"), "--dataset", str(tiny_dataset), "--out", "x.pt"])
+    assert code == 2 and "No skill checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_refit_prior(tmp_path, tiny_dataset, other_dataset, capsys):
+    from sb3_skip.cli.main import main
+
+    base_path = tmp_path / "base.pt"
+    extract_skills(_config(tmp_path, tiny_dataset, out=str(base_path), steps=5))
+    out = tmp_path / "refit.pt"
+    argv = ["refit-prior", "--skills", str(base_path), "--dataset", str(other_dataset), "--out", str(out), "--steps", "5"]
+    assert main([*argv, "--batch-size", "16"]) == 0
+    assert "the prior refitted on 40 trajectories" in capsys.readouterr().out
+    assert SkillCheckpoint.load(out).info["prior_refit"]["batch_size"] == 16
+    assert (tmp_path / "refit.pt.run" / "logs" / "progress.csv").is_file()

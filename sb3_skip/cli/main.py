@@ -283,6 +283,58 @@ def _run_extract(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------------
+# refit-prior
+# --------------------------------------------------------------------------------------------------
+
+
+def _add_refit_prior(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "refit-prior",
+        help="refit a skill checkpoint's prior on another dataset, its skills kept",
+        description="Keep a checkpoint's skills (posterior, decoder, normaliser, classifier: checked equal) and "
+        "fit a new skill prior of the same kind on another dataset's windows, encoded by the frozen posterior "
+        "and weighted by the checkpoint's own classifier (no new labels). The prior then learns which skill "
+        "comes next from that data, e.g. one whose subtask order chains the evaluation tasks "
+        "(`sb3-skip collect --ordering chained`). Logs and the resumable state go to OUT.run/.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    from sb3_skip.skills.prior_refit import PriorRefitConfig
+
+    defaults = PriorRefitConfig(skills="", dataset="", out="-")
+    parser.add_argument("--skills", required=True, help="skill checkpoint whose skills are kept (from `sb3-skip extract`)")
+    parser.add_argument("--dataset", required=True, help="dataset folder or Minari id the new prior learns from")
+    parser.add_argument("--out", required=True, help="skill checkpoint to write")
+    parser.add_argument("--steps", type=int, default=defaults.steps, help="gradient steps of the prior")
+    parser.add_argument("--batch-size", type=int, default=defaults.batch_size)
+    parser.add_argument("--lr", type=float, default=defaults.lr, help="RAdam's learning rate, decayed to 0 along a cosine")
+    parser.add_argument("--seed", type=int, default=defaults.seed)
+    parser.set_defaults(func=_run_refit_prior)
+
+
+def _run_refit_prior(args: argparse.Namespace) -> int:
+    from sb3_skip.skills.prior_refit import PriorRefitConfig, refit_prior
+
+    config = PriorRefitConfig(
+        skills=args.skills,
+        dataset=args.dataset,
+        out=args.out,
+        steps=args.steps,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        seed=args.seed,
+    )
+    checkpoint = refit_prior(config)
+    refit = checkpoint.info["prior_refit"]
+    accuracy = refit["classifier_accuracy"]
+    print(
+        f"wrote {args.out}: the skills of {args.skills}, the prior refitted on {refit['episodes']} trajectories "
+        f"({args.steps} steps); prior divergence {checkpoint.prior_divergence:.2f} nats"
+        + ("" if accuracy is None else f"; the classifier on them {accuracy:.1%}")
+    )
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
 # train
 # --------------------------------------------------------------------------------------------------
 
@@ -703,6 +755,7 @@ def _run_benchmark(args: argparse.Namespace) -> int:
 COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_collect,
     _add_extract,
+    _add_refit_prior,
     _add_train,
     _add_evaluate,
     _add_label,

@@ -39,13 +39,19 @@ from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 
 
-def _check_dataset(dataset: OfflineDataset) -> None:
+def check_dataset(dataset: OfflineDataset) -> None:
+    """Refuse a dataset whose observations or actions are not the kitchen's, with what was found."""
     for episode in dataset:
         if episode.observations.shape[1] != OBS_DIM or episode.actions.shape[1] != ACTION_DIM:
             raise ValueError(
                 f"Episode {episode.episode_id} has {episode.observations.shape[1]}-dim observations and "
                 f"{episode.actions.shape[1]}-dim actions; skill extraction expects the kitchen's {OBS_DIM} and {ACTION_DIM}."
             )
+
+
+def cosine_learning_rate(lr: float, step: int, steps: int) -> float:
+    """``lr`` decayed along half a cosine to 0 at gradient step ``steps`` (``step`` 0-based)."""
+    return 0.5 * lr * (1.0 + math.cos(math.pi * min(step, steps) / steps))
 
 
 def _decoder_state(config: ExtractionConfig) -> tuple[int, ...] | None:
@@ -67,7 +73,7 @@ class SkillExtractor:
         self.rng = np.random.default_rng(config.seed)
         th.manual_seed(config.seed)
         dataset = load_offline_dataset(config.dataset, expert_dataset=config.expert_dataset)
-        _check_dataset(dataset)
+        check_dataset(dataset)
         self.dataset = dataset
         episodes = dataset.select("expert") if config.expert_only else list(dataset)
         self.sampler = WindowSampler(episodes, config.horizon)
@@ -192,7 +198,7 @@ class SkillExtractor:
         """The skill model's learning rate at gradient step ``step`` (0-based) under the schedule."""
         if self.config.lr_schedule == "constant":
             return self.config.lr
-        return 0.5 * self.config.lr * (1.0 + math.cos(math.pi * min(step, self.config.steps) / self.config.steps))
+        return cosine_learning_rate(self.config.lr, step, self.config.steps)
 
     def train_step(self) -> dict[str, float]:
         """One gradient step on a batch of weighted windows."""
