@@ -627,7 +627,7 @@ def test_an_interrupted_prior_refit_resumes_to_the_same_prior(tmp_path, tiny_dat
     assert all(th.equal(ours[k], theirs[k]) for k in theirs)  # the same prior as the run never interrupted
     with pytest.raises(ValueError, match="other settings"):
         PriorRefitter(_refit_config(tmp_path, base_path, other_dataset, steps=40, seed=1)).try_resume()
-    (tmp_path / "refit.pt.run" / "state.pt").write_bytes(b"not a torch file")
+    (tmp_path / "refit.pt.run" / "prior-refit" / "state.pt").write_bytes(b"not a torch file")
     with pytest.raises(ValueError, match="not a readable prior-refit state.*delete"):
         PriorRefitter(_refit_config(tmp_path, base_path, other_dataset, steps=40)).try_resume()
 
@@ -659,4 +659,29 @@ def test_cli_refit_prior(tmp_path, tiny_dataset, other_dataset, capsys):
     assert main([*argv, "--batch-size", "16"]) == 0
     assert "the prior refitted on 40 trajectories" in capsys.readouterr().out
     assert SkillCheckpoint.load(out).info["prior_refit"]["batch_size"] == 16
-    assert (tmp_path / "refit.pt.run" / "logs" / "progress.csv").is_file()
+    assert (tmp_path / "refit.pt.run" / "prior-refit" / "logs" / "progress.csv").is_file()
+
+
+@pytest.mark.slow
+def test_extract_with_a_prior_dataset_is_extract_then_refit_prior(tmp_path, tiny_dataset, other_dataset):
+    from sb3_skip.skills.prior_refit import refit_prior
+
+    plain = extract_skills(_config(tmp_path, tiny_dataset, out=str(tmp_path / "plain.pt"), steps=40, prior_components=3))
+    both = extract_skills(
+        _config(
+            tmp_path, tiny_dataset, out=str(tmp_path / "both.pt"), steps=40, prior_components=3, prior_dataset=str(other_dataset)
+        )
+    )
+    # The skills train the same without the prior term (the prior sees the posterior detached) ...
+    ours, theirs = both.model.state_dict(), plain.model.state_dict()
+    assert all(th.equal(ours[k], theirs[k]) for k in theirs if not k.startswith("prior."))
+    assert not all(th.equal(ours[k], theirs[k]) for k in theirs if k.startswith("prior."))
+    # ... and the prior is the one refit-prior fits to the plain extraction's checkpoint, tensor for tensor.
+    refitted = refit_prior(_refit_config(tmp_path, tmp_path / "plain.pt", other_dataset, steps=40))
+    loaded = SkillCheckpoint.load(tmp_path / "both.pt")
+    theirs = refitted.model.state_dict()
+    assert all(th.equal(v, theirs[k]) for k, v in loaded.model.state_dict().items())
+    assert loaded.info["extraction"]["prior_dataset"] == str(other_dataset)
+    assert loaded.info["prior_refit"]["skills"] is None and loaded.prior_divergence == refitted.prior_divergence
+    with pytest.raises(ValueError, match="--prior-dataset refits a skill prior"):
+        _config(tmp_path, tiny_dataset, kind="flat", prior_dataset=str(other_dataset))

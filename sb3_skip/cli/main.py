@@ -219,6 +219,12 @@ def _add_extract(subparsers: argparse._SubParsersAction) -> None:
         default=defaults.prior_components,
         help="the skill prior: 1 = one diagonal Gaussian (SPiRL's), K > 1 = a mixture of K Gaussians",
     )
+    parser.add_argument(
+        "--prior-dataset",
+        default=None,
+        help="another dataset the skill prior learns from, after the skills are trained and frozen (e.g. chained-order "
+        "demonstrations, `sb3-skip collect --ordering chained`); default: --dataset",
+    )
     parser.add_argument("--steps", type=_positive_int, default=defaults.steps, help="skill-model gradient steps")
     parser.add_argument("--classifier-steps", type=_positive_int, default=defaults.classifier_steps)
     parser.add_argument(
@@ -260,6 +266,7 @@ def _run_extract(args: argparse.Namespace) -> int:
         decoder_state=args.decoder_state,
         posterior=args.posterior,
         prior_components=args.prior_components,
+        prior_dataset=args.prior_dataset,
         steps=args.steps,
         classifier_steps=args.classifier_steps,
         classifier_input=args.classifier_input,
@@ -295,7 +302,8 @@ def _add_refit_prior(subparsers: argparse._SubParsersAction) -> None:
         "fit a new skill prior of the same kind on another dataset's windows, encoded by the frozen posterior "
         "and weighted by the checkpoint's own classifier (no new labels). The prior then learns which skill "
         "comes next from that data, e.g. one whose subtask order chains the evaluation tasks "
-        "(`sb3-skip collect --ordering chained`). Logs and the resumable state go to OUT.run/.",
+        "(`sb3-skip collect --ordering chained`). Logs and the resumable state go to OUT.run/prior-refit/; "
+        "`sb3-skip extract --prior-dataset` does the same as its last phase.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     from sb3_skip.skills.prior_refit import PriorRefitConfig

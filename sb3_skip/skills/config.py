@@ -50,6 +50,12 @@ class ExtractionConfig:
         K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC takes either). 7, one per
         kitchen subtask that can come first, is the default since 2026-12-18 (1 before); no effect
         with ``kind="flat"``
+    :param prior_dataset: another dataset the skill prior learns from instead (``None``: the prior learns
+        from ``dataset``). The skill model then trains without its prior term (the prior is fitted to the
+        detached posterior, so the posterior and decoder come out the same, bit for bit), and a last phase
+        fits the prior on this dataset's windows with the skills frozen, weighted by this extraction's
+        classifier (:mod:`sb3_skip.skills.prior_refit`; ``sb3-skip refit-prior`` does it to a saved
+        checkpoint). No effect on ``kind="flat"``, which has no skill prior (refused)
     :param steps: skill-model gradient steps
     :param classifier_steps: classifier gradient steps
     :param classifier_input: what the classifier sees of a window: ``actions`` or ``window`` (states
@@ -84,6 +90,7 @@ class ExtractionConfig:
     decoder_state: str = "positions"
     posterior: str = "mlp"
     prior_components: int = 7
+    prior_dataset: str | None = None
     steps: int = 40_000
     classifier_steps: int = 1_000
     classifier_input: str = "actions"
@@ -122,6 +129,8 @@ class ExtractionConfig:
             raise ValueError("--expert-only trains on expert trajectories alone (the oracle): use it with --weighting none.")
         if self.beta < 0 or self.hidden < 1:
             raise ValueError(f"--beta must be >= 0 and --hidden >= 1, got {self.beta} and {self.hidden}.")
+        if self.prior_dataset is not None and self.kind != "skills":
+            raise ValueError("--prior-dataset refits a skill prior: the flat model (--model flat) has none.")
         if self.steps < 1 or self.batch_size < 2:
             raise ValueError("--steps must be >= 1 and the batch size >= 2.")
 

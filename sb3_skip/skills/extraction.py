@@ -17,7 +17,6 @@ started again with the same settings resumes from its last training-state checkp
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,7 @@ from stable_baselines3.common.logger import configure
 from tqdm.auto import tqdm
 
 from sb3_skip.common.atomic import atomic_torch_save, torch_load
-from sb3_skip.data.dataset import OfflineDataset, load_offline_dataset
+from sb3_skip.data.dataset import load_offline_dataset
 from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM, POSITION_OBS_INDICES
 from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
 from sb3_skip.feedback.trajectory_teacher import SourceTeacher
@@ -36,22 +35,9 @@ from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import WindowClassifier, train_classifier, trajectory_scores
 from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.skills.model import SkillModelConfig, build_model
+from sb3_skip.skills.prior_refit import PriorRefitConfig, refit_prior
+from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
-
-
-def check_dataset(dataset: OfflineDataset) -> None:
-    """Refuse a dataset whose observations or actions are not the kitchen's, with what was found."""
-    for episode in dataset:
-        if episode.observations.shape[1] != OBS_DIM or episode.actions.shape[1] != ACTION_DIM:
-            raise ValueError(
-                f"Episode {episode.episode_id} has {episode.observations.shape[1]}-dim observations and "
-                f"{episode.actions.shape[1]}-dim actions; skill extraction expects the kitchen's {OBS_DIM} and {ACTION_DIM}."
-            )
-
-
-def cosine_learning_rate(lr: float, step: int, steps: int) -> float:
-    """``lr`` decayed along half a cosine to 0 at gradient step ``steps`` (``step`` 0-based)."""
-    return 0.5 * lr * (1.0 + math.cos(math.pi * min(step, steps) / steps))
 
 
 def _decoder_state(config: ExtractionConfig) -> tuple[int, ...] | None:
@@ -164,16 +150,13 @@ class SkillExtractor:
         self.normalizer = StateNormalizer.fit(self.sampler.observations.numpy(), self.sampler.per_state(weights))
         if self.config.sampling == "weighted":
             # The floor keeps every trajectory reachable and bounds the importance ratio w / weight.
-            self._set_trajectory_weights(np.maximum(np.asarray(weights, dtype=np.float64), self.MIN_TRAJECTORY_WEIGHT))
+            self._set_trajectory_weights(np.maximum(np.asarray(weights, dtype=np.float64), MIN_TRAJECTORY_WEIGHT))
 
     def _set_trajectory_weights(self, weights: np.ndarray | None) -> None:
         self.trajectory_weights = weights
         self._trajectory_p = None if weights is None else weights / weights.sum()  # drawn from at every step
 
     # ---- phase 2: weighted skill model -----------------------------------------------------------
-    #: Smallest sampling weight of a trajectory (of a largest of 1 for ``skip`` weighting).
-    MIN_TRAJECTORY_WEIGHT = 1e-3
-
     def sample_batch(self) -> tuple[th.Tensor, th.Tensor, th.Tensor, np.ndarray]:
         """A training batch: states, actions, each window's weight (importance-corrected when sampling
         is weighted) and each window's trajectory index."""
@@ -206,7 +189,10 @@ class SkillExtractor:
             group["lr"] = self.learning_rate(self.step)
         states, actions, weights, _ = self.sample_batch()
         self.model.train()
-        terms = self.model.losses(self.normalizer(states), actions)
+        if self.config.prior_dataset is None:
+            terms = self.model.losses(self.normalizer(states), actions)
+        else:  # the prior learns from the other dataset once the skills are trained (run)
+            terms = self.model.losses(self.normalizer(states), actions, fit_prior=False)
         # A weighted mean: the step size does not shrink with the share of low-weight windows in
         # the batch (a plain mean of w * loss would halve it on half-noisy data).
         loss = (weights * self.model.window_loss(terms)).sum() / weights.sum().clamp_min(1e-8)
@@ -334,9 +320,26 @@ class SkillExtractor:
                 "seconds_this_run": time.perf_counter() - start,
             },
         )
-        checkpoint.save(self.config.out)
         self.logger.close()
-        return checkpoint
+        if self.config.prior_dataset is None:
+            checkpoint.save(self.config.out)
+            return checkpoint
+        return self.fit_prior_on_other_data(checkpoint)
+
+    # ---- phase 3 (with prior_dataset): the prior on the other dataset ------------------------------
+    def fit_prior_on_other_data(self, checkpoint: SkillCheckpoint) -> SkillCheckpoint:
+        """Fit the prior on ``prior_dataset`` with the skills just trained frozen; write the checkpoint."""
+        refit = PriorRefitConfig(
+            skills=None,
+            dataset=self.config.prior_dataset,
+            out=self.config.out,
+            steps=self.config.steps,
+            batch_size=self.config.batch_size,
+            lr=self.config.lr,
+            seed=self.config.seed,
+            progress=self.config.progress,
+        )
+        return refit_prior(refit, checkpoint)
 
 
 def extract_skills(config: ExtractionConfig) -> SkillCheckpoint:

@@ -334,8 +334,14 @@ class SkillModel(nn.Module):
             with th.random.fork_rng(devices=[]):
                 self.prior = MixturePrior(config)
 
-    def losses(self, states: th.Tensor, actions: th.Tensor, generator: th.Generator | None = None) -> dict[str, th.Tensor]:
-        """Per-window loss terms for states (B, H + 1, obs) and actions (B, H, act), each of shape (B,)."""
+    def losses(
+        self, states: th.Tensor, actions: th.Tensor, generator: th.Generator | None = None, fit_prior: bool = True
+    ) -> dict[str, th.Tensor]:
+        """Per-window loss terms for states (B, H + 1, obs) and actions (B, H, act), each of shape (B,).
+
+        With ``fit_prior=False`` the prior term is 0 (the prior is fitted elsewhere, on other data); since
+        the prior sees the posterior detached, the posterior's and decoder's gradients are the same.
+        """
         horizon = self.config.horizon
         mean_q, log_std_q = self.posterior(states[:, :horizon], actions)
         noise = th.randn(mean_q.shape, generator=generator, device=mean_q.device)
@@ -345,7 +351,10 @@ class SkillModel(nn.Module):
         # averaged over time and action dims (module docstring: why not the raw output).
         reconstruction = 0.5 * ((executed - actions) ** 2).mean(dim=(1, 2))
         kl = gaussian_kl(mean_q, log_std_q, th.zeros_like(mean_q), th.zeros_like(log_std_q)).mean(dim=1)
-        prior = self.prior.divergence(mean_q.detach(), log_std_q.detach(), z.detach(), states[:, 0])
+        if fit_prior:
+            prior = self.prior.divergence(mean_q.detach(), log_std_q.detach(), z.detach(), states[:, 0])
+        else:
+            prior = th.zeros_like(reconstruction)
         return {"reconstruction": reconstruction, "kl": kl, "prior": prior}
 
     def window_loss(self, terms: dict[str, th.Tensor]) -> th.Tensor:

@@ -17,8 +17,9 @@ checkpoint's own classifier under the checkpoint's weighting and sampling (no ne
 judges the new data's trajectories), RAdam with cosine decay to 0. The checkpoint's ``prior_divergence``
 is measured again on the new data.
 
-The run keeps its state in ``<out>.run/`` (logs, the resumable state); an interrupted run started again
-with the same settings resumes from its last saved state.
+The run keeps its state in ``<out>.run/prior-refit/`` (logs, the resumable state); an interrupted run
+started again with the same settings resumes from its last saved state. ``sb3-skip extract --prior-dataset``
+runs the same refit as its last phase, on the skills it has just trained.
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.data.dataset import load_offline_dataset
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import trajectory_scores
-from sb3_skip.skills.extraction import SkillExtractor, check_dataset, cosine_learning_rate
 from sb3_skip.skills.model import SkillModel
+from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate
 from sb3_skip.skills.windows import WindowSampler
 
 
@@ -48,7 +49,8 @@ from sb3_skip.skills.windows import WindowSampler
 class PriorRefitConfig:
     """Settings of one prior refit (``sb3-skip refit-prior``).
 
-    :param skills: the skill checkpoint whose skills are kept (from ``sb3-skip extract``)
+    :param skills: the skill checkpoint whose skills are kept (from ``sb3-skip extract``); ``None`` when
+        the checkpoint is handed to :class:`PriorRefitter` in memory (``sb3-skip extract --prior-dataset``)
     :param dataset: dataset folder or Minari id the new prior learns from
     :param out: skill checkpoint to write
     :param steps: gradient steps of the prior
@@ -60,7 +62,7 @@ class PriorRefitConfig:
     :param progress: show a progress bar
     """
 
-    skills: str
+    skills: str | None
     dataset: str
     out: str
     steps: int = 40_000
@@ -79,13 +81,13 @@ class PriorRefitConfig:
             )
         if not self.lr > 0:
             raise ValueError(f"--lr must be > 0, got {self.lr}.")
-        if Path(self.out).resolve() == Path(self.skills).resolve():
+        if self.skills is not None and Path(self.out).resolve() == Path(self.skills).resolve():
             raise ValueError(f"--out {self.out} is the checkpoint being refitted: write the refitted skills elsewhere.")
 
     @property
     def run_dir(self) -> Path:
-        """Where logs and the resumable state live."""
-        return Path(str(self.out) + ".run")
+        """Where logs and the resumable state live (inside an extraction's own ``OUT.run/``)."""
+        return Path(str(self.out) + ".run") / "prior-refit"
 
     def resume_key(self) -> dict[str, Any]:
         """Settings that must match for a run to resume another's state (not the step budget)."""
@@ -102,14 +104,19 @@ class PriorRefitter:
     """Fits a new prior to a checkpoint's frozen posterior on another dataset's windows.
 
     :param config: the run's settings
+    :param checkpoint: the skills, when not read from ``config.skills`` (modified in place: its prior is replaced)
     """
 
-    def __init__(self, config: PriorRefitConfig):
+    def __init__(self, config: PriorRefitConfig, checkpoint: SkillCheckpoint | None = None):
+        if (checkpoint is None) == (config.skills is None):
+            raise ValueError("Give the skills either as config.skills (a checkpoint file) or as a checkpoint in memory.")
         self.config = config
-        self.checkpoint = SkillCheckpoint.load(config.skills)
+        self.checkpoint = SkillCheckpoint.load(config.skills) if checkpoint is None else checkpoint
         model = self.checkpoint.model
         if not isinstance(model, SkillModel):
-            raise ValueError(f"{config.skills} holds a flat behaviour prior, not skills: there is no skill prior to refit.")
+            raise ValueError(
+                f"{config.skills or 'The checkpoint'} holds a flat behaviour prior, not skills: there is no skill prior to refit."
+            )
         dataset = load_offline_dataset(config.dataset)
         check_dataset(dataset)
         self.dataset = dataset
@@ -142,7 +149,7 @@ class PriorRefitter:
         self.trajectory_scores = trajectory_scores(self.checkpoint.classifier, self.sampler, self._classifier_normalizer)
         if sampling == "weighted" and self.weighting != "none":
             scores = np.exp(self.trajectory_scores / self.temperature) if self.weighting == "exp" else self.trajectory_scores
-            self.trajectory_weights = np.maximum(scores, SkillExtractor.MIN_TRAJECTORY_WEIGHT)
+            self.trajectory_weights = np.maximum(scores, MIN_TRAJECTORY_WEIGHT)
 
     def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """Each window's weight under the checkpoint's weighting."""
@@ -281,6 +288,10 @@ class PriorRefitter:
         return checkpoint
 
 
-def refit_prior(config: PriorRefitConfig) -> SkillCheckpoint:
-    """Run a prior refit (see :class:`PriorRefitConfig`) and return the new checkpoint."""
-    return PriorRefitter(config).run()
+def refit_prior(config: PriorRefitConfig, checkpoint: SkillCheckpoint | None = None) -> SkillCheckpoint:
+    """Run a prior refit (see :class:`PriorRefitConfig`) and return the new checkpoint.
+
+    :param config: the settings
+    :param checkpoint: the skills, when not read from ``config.skills``
+    """
+    return PriorRefitter(config, checkpoint).run()
