@@ -91,6 +91,8 @@ def test_the_embedded_default_skills_run_in_the_kitchen():
     defaults = ExtractionConfig(dataset=made["dataset"], out=made["out"])
     assert {f.name: made[f.name] for f in fields(defaults) if f.name in made and made[f.name] != getattr(defaults, f.name)} == {}
     assert checkpoint.config.prior_components == 7  # the mixture prior (one Gaussian before 2026-12-18)
+    # Its prior was refitted on chained-order data with the skills frozen (its note says why).
+    assert checkpoint.info["prior_refit"]["dataset_ids"] == ["kitchen-chained-large-v1"]
     env = SkillEnv(make_kitchen_task("m"))  # no checkpoint given: the embedded default
     obs, _ = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.zeros(10, dtype=np.float32))
