@@ -10,6 +10,9 @@ With ``sampling="weighted"`` trajectories are drawn in proportion to their class
 each window's weight is divided by that score: an importance-sampled estimate of the same weighted
 objective, in which a batch is not half made of noise windows that weigh ~0.
 
+With ``prior_dataset`` the prior learns from another dataset: the skill model trains without its prior
+term, then :mod:`sb3_skip.skills.prior_refit` fits the prior on that dataset with the skills frozen.
+
 The run keeps its state in ``<out>.run/`` (labels, training state, logs); an interrupted run
 started again with the same settings resumes from its last training-state checkpoint.
 """
