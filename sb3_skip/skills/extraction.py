@@ -29,7 +29,7 @@ import torch as th
 from stable_baselines3.common.logger import configure
 from tqdm.auto import tqdm
 
-from sb3_skip.common.atomic import atomic_torch_save, torch_load
+from sb3_skip.common.atomic import atomic_torch_save
 from sb3_skip.data.dataset import load_offline_dataset
 from sb3_skip.envs.kitchen import ACTION_DIM, OBS_DIM, POSITION_OBS_INDICES
 from sb3_skip.feedback.labels import LABELS, TrajectoryLabelStore
@@ -39,7 +39,7 @@ from sb3_skip.skills.classifier import WindowClassifier, train_classifier, traje
 from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.prior_refit import PriorRefitConfig, refit_prior
-from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate
+from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate, read_state
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 
 
@@ -230,14 +230,9 @@ class SkillExtractor:
 
     def try_resume(self) -> bool:
         """Continue from a saved training state of the same settings; True if one was found."""
-        if not self.state_path.is_file():
+        state = read_state(self.state_path, self.config.run_dir, "extraction")
+        if state is None:
             return False
-        try:
-            state = torch_load(self.state_path)
-        except Exception as error:  # a foreign or damaged file (the state itself is written atomically)
-            raise ValueError(
-                f"{self.state_path} is not a readable extraction state ({error}); delete {self.config.run_dir} to start over."
-            ) from error
         # A setting added after the state was saved had its default value then.
         saved = {**ExtractionConfig(dataset="", out="").resume_key(), **state["key"]}
         if saved != self.config.resume_key():

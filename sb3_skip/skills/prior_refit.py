@@ -36,12 +36,12 @@ import torch as th
 from stable_baselines3.common.logger import configure
 from tqdm.auto import tqdm
 
-from sb3_skip.common.atomic import atomic_torch_save, torch_load
+from sb3_skip.common.atomic import atomic_torch_save
 from sb3_skip.data.dataset import load_offline_dataset
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import trajectory_scores
 from sb3_skip.skills.model import SkillModel
-from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate
+from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate, read_state
 from sb3_skip.skills.windows import WindowSampler
 
 
@@ -222,14 +222,9 @@ class PriorRefitter:
 
     def try_resume(self) -> bool:
         """Continue from a saved state of the same settings; True if one was found."""
-        if not self.state_path.is_file():
+        state = read_state(self.state_path, self.config.run_dir, "prior-refit")
+        if state is None:
             return False
-        try:
-            state = torch_load(self.state_path)
-        except Exception as error:  # a foreign or damaged file (the state itself is written atomically)
-            raise ValueError(
-                f"{self.state_path} is not a readable prior-refit state ({error}); delete {self.config.run_dir} to start over."
-            ) from error
         if state.get("key") != self.config.resume_key():
             raise ValueError(
                 f"{self.state_path} belongs to a refit with other settings; delete {self.config.run_dir} "
