@@ -188,16 +188,19 @@ class PriorRefitter:
         return float(loss.detach())
 
     def measured_divergence(self, batches: int = 20) -> float:
-        """Mean KL(q || p) over the upper half of weighted windows of the new data (extraction's measure)."""
-        model = self.checkpoint.model
-        draw = self.batches(np.random.default_rng(self.config.seed + 1), 256)
+        """Mean KL(q || p) over the upper half of the new data's windows by weight, as extraction measures
+        ``prior_divergence``: windows drawn uniformly, so the importance correction of training's weighted
+        draws does not lift rarely drawn noise windows into that half."""
+        model, horizon = self.checkpoint.model, self.checkpoint.config.horizon
+        rng = np.random.default_rng(self.config.seed + 1)
         divergences, weights = [], []
         for _ in range(batches):
-            states, actions, w = next(draw)
+            states, actions, _ = self.sampler.sample(256, rng)
+            normalized = self.checkpoint.normalizer(states)
             with th.no_grad():
-                mean_q, log_std_q = model.posterior(states[:, : self.checkpoint.config.horizon], actions)
-            divergences.append(model.prior_divergence(mean_q, log_std_q, states[:, 0]))
-            weights.append(w)
+                mean_q, log_std_q = model.posterior(normalized[:, :horizon], actions)
+            divergences.append(model.prior_divergence(mean_q, log_std_q, normalized[:, 0]))
+            weights.append(self.window_weights(states, actions))
         divergence, weight = th.cat(divergences).numpy(), th.cat(weights).numpy()
         keep = weight >= np.quantile(weight, 0.5) if self.weighting != "none" else np.ones(len(weight), bool)
         return float(divergence[keep].mean())
