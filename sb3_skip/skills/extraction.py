@@ -39,7 +39,15 @@ from sb3_skip.skills.classifier import WindowClassifier, train_classifier, traje
 from sb3_skip.skills.config import ExtractionConfig
 from sb3_skip.skills.model import SkillModelConfig, build_model
 from sb3_skip.skills.prior_refit import PriorRefitConfig, refit_prior
-from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate, read_state
+from sb3_skip.skills.training import (
+    MIN_TRAJECTORY_WEIGHT,
+    check_dataset,
+    cosine_learning_rate,
+    read_state,
+    trajectory_weights,
+    upper_half_statistics,
+    window_weights,
+)
 from sb3_skip.skills.windows import StateNormalizer, WindowSampler
 
 
@@ -149,7 +157,7 @@ class SkillExtractor:
         With unweighted statistics the random trajectories (which the weighted loss ignores)
         set the scale of every joint, and the expert states the skills must resolve get squeezed.
         """
-        weights = th.exp(th.as_tensor(scores) / self.config.temperature).numpy() if self.config.weighting == "exp" else scores
+        weights = trajectory_weights(scores, self.config.weighting, self.config.temperature)
         self.normalizer = StateNormalizer.fit(self.sampler.observations.numpy(), self.sampler.per_state(weights))
         if self.config.sampling == "weighted":
             # The floor keeps every trajectory reachable and bounds the importance ratio w / weight.
@@ -174,11 +182,10 @@ class SkillExtractor:
 
     def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """The weight of each window under the configured weighting."""
-        if self.config.weighting == "none":
-            return th.ones(states.shape[0])
-        with th.no_grad():
-            w = self.classifier(self.classifier_normalizer(states), actions)
-        return th.exp(w / self.config.temperature) if self.config.weighting == "exp" else w
+        classifier = None if self.config.weighting == "none" else self.classifier
+        return window_weights(
+            classifier, self.classifier_normalizer, states, actions, self.config.weighting, self.config.temperature
+        )
 
     def learning_rate(self, step: int) -> float:
         """The skill model's learning rate at gradient step ``step`` (0-based) under the schedule."""
@@ -265,18 +272,11 @@ class SkillExtractor:
         if self.config.kind != "skills":
             return None, None
         self.model.eval()
-        means, divergences, weights = [], [], []
-        for _ in range(batches):
-            states, actions, _ = self.sampler.sample(256, self.rng)
-            with th.no_grad():
-                normalized = self.normalizer(states)
-                mean_q, log_std_q = self.model.posterior(normalized[:, : self.config.horizon], actions)
-            means.append(mean_q.abs())
-            divergences.append(self.model.prior_divergence(mean_q, log_std_q, normalized[:, 0]))
-            weights.append(self.window_weights(states, actions))
-        means, divergences, weights = th.cat(means).numpy(), th.cat(divergences).numpy(), th.cat(weights).numpy()
-        keep = weights >= np.quantile(weights, 0.5) if self.config.weighting != "none" else np.ones(len(weights), bool)
-        return np.quantile(means[keep], quantile, axis=0), float(divergences[keep].mean())
+        keep_all = self.config.weighting == "none"
+        means, divergences = upper_half_statistics(
+            self.model, self.normalizer, self.sampler, self.rng, self.window_weights, keep_all
+        )
+        return np.quantile(means, quantile, axis=0), float(divergences.mean())
 
     def run(self) -> SkillCheckpoint:
         """Train (or resume) and write the final checkpoint atomically."""

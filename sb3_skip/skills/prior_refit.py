@@ -41,7 +41,15 @@ from sb3_skip.data.dataset import load_offline_dataset
 from sb3_skip.skills.checkpoint import SkillCheckpoint
 from sb3_skip.skills.classifier import trajectory_scores
 from sb3_skip.skills.model import SkillModel
-from sb3_skip.skills.training import MIN_TRAJECTORY_WEIGHT, check_dataset, cosine_learning_rate, read_state
+from sb3_skip.skills.training import (
+    MIN_TRAJECTORY_WEIGHT,
+    check_dataset,
+    cosine_learning_rate,
+    read_state,
+    trajectory_weights,
+    upper_half_statistics,
+    window_weights,
+)
 from sb3_skip.skills.windows import WindowSampler
 
 
@@ -148,16 +156,14 @@ class PriorRefitter:
             return
         self.trajectory_scores = trajectory_scores(self.checkpoint.classifier, self.sampler, self._classifier_normalizer)
         if sampling == "weighted" and self.weighting != "none":
-            scores = np.exp(self.trajectory_scores / self.temperature) if self.weighting == "exp" else self.trajectory_scores
+            scores = trajectory_weights(self.trajectory_scores, self.weighting, self.temperature)
             self.trajectory_weights = np.maximum(scores, MIN_TRAJECTORY_WEIGHT)
 
     def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """Each window's weight under the checkpoint's weighting."""
-        if self.weighting == "none" or self.checkpoint.classifier is None:
-            return th.ones(states.shape[0])
-        with th.no_grad():
-            w = self.checkpoint.classifier(self._classifier_normalizer(states), actions)
-        return th.exp(w / self.temperature) if self.weighting == "exp" else w
+        return window_weights(
+            self.checkpoint.classifier, self._classifier_normalizer, states, actions, self.weighting, self.temperature
+        )
 
     def batches(self, rng: np.random.Generator, batch_size: int) -> Iterator[tuple[th.Tensor, th.Tensor, th.Tensor]]:
         """Normalised states, actions and (importance-corrected) weights of windows, endlessly."""
@@ -191,19 +197,11 @@ class PriorRefitter:
         """Mean KL(q || p) over the upper half of the new data's windows by weight, as extraction measures
         ``prior_divergence``: windows drawn uniformly, so the importance correction of training's weighted
         draws does not lift rarely drawn noise windows into that half."""
-        model, horizon = self.checkpoint.model, self.checkpoint.config.horizon
         rng = np.random.default_rng(self.config.seed + 1)
-        divergences, weights = [], []
-        for _ in range(batches):
-            states, actions, _ = self.sampler.sample(256, rng)
-            normalized = self.checkpoint.normalizer(states)
-            with th.no_grad():
-                mean_q, log_std_q = model.posterior(normalized[:, :horizon], actions)
-            divergences.append(model.prior_divergence(mean_q, log_std_q, normalized[:, 0]))
-            weights.append(self.window_weights(states, actions))
-        divergence, weight = th.cat(divergences).numpy(), th.cat(weights).numpy()
-        keep = weight >= np.quantile(weight, 0.5) if self.weighting != "none" else np.ones(len(weight), bool)
-        return float(divergence[keep].mean())
+        keep_all = self.weighting == "none" or self.checkpoint.classifier is None
+        model, normalizer = self.checkpoint.model, self.checkpoint.normalizer
+        _, divergences = upper_half_statistics(model, normalizer, self.sampler, rng, self.window_weights, keep_all, batches)
+        return float(divergences.mean())
 
     # ---- resumable state ---------------------------------------------------------------------------
     @property
