@@ -145,3 +145,40 @@ def test_the_median_interval_resamples_demonstrations():
     assert fidelity.median_interval(alike) == (low, high)  # seeded
     with pytest.raises(ValueError, match="at least one demonstration"):
         fidelity.median_interval([])
+
+
+@pytest.fixture(scope="module")
+def env_and_chained_demo():
+    env = KitchenTaskEnv(SUBTASKS)
+    (demo,) = fidelity.chained_demonstrations(env, ("light switch", "slide cabinet"), 1)
+    return env, demo
+
+
+def test_a_chained_replay_of_the_demonstration_itself_does_both_subtasks(env_and_chained_demo, window_starts_as_skills):
+    env, demo = env_and_chained_demo
+    assert demo.subtasks_completed[:2] == ["light switch", "slide cabinet"]
+    assert fidelity.first_done_step(demo, "light switch") < fidelity.first_done_step(demo, "slide cabinet")
+    replay = fidelity.chain_replay(env, ReplayDecoder(demo), demo, ("light switch", "slide cabinet"))
+    assert replay.both and replay.second
+    assert len(replay.ee_error) > 0 and replay.ee_error.max() < 5e-3  # metres, as for one subtask
+
+
+def test_a_chained_replay_that_does_nothing_is_caught(env_and_chained_demo, window_starts_as_skills):
+    env, demo = env_and_chained_demo
+    replay = fidelity.chain_replay(env, ReplayDecoder(demo, zero=True), demo, ("light switch", "slide cabinet"))
+    assert not replay.both and not replay.second
+    assert np.median(replay.ee_error) > 0.01
+
+
+def test_chain_seeds_are_the_pairs_own_and_a_pair_is_two_subtasks():
+    forward = fidelity.chain_seeds(("kettle", "bottom burner"), 20)
+    assert forward == fidelity.chain_seeds(("kettle", "bottom burner"), 40)[:20]
+    assert not set(forward) & set(fidelity.chain_seeds(("bottom burner", "kettle"), 20))
+    assert min(forward) > max(fidelity.fidelity_seeds("hinge cabinet", 10_000))
+    env = KitchenTaskEnv(SUBTASKS)
+    with pytest.raises(ValueError, match="two different subtasks"):
+        fidelity.chained_demonstrations(env, ("kettle", "microwave", "light switch"), 1)
+    with pytest.raises(ValueError, match="once"):
+        fidelity.chained_demonstrations(env, ("kettle", "kettle"), 1)
+    with pytest.raises(ValueError, match="Unknown kitchen subtask"):
+        fidelity.chained_demonstrations(env, ("kettle", "toaster"), 1)

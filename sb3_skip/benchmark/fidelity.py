@@ -17,6 +17,11 @@ Three measurements of a skill checkpoint, each on the thing itself rather than o
   intention exactly but not the draw of its action noise would be this far off.
 - **prior rollouts**: episodes of a kitchen task in which skills sampled from the learned prior
   are executed (no RL); which of the task's subtasks get done, in the task's order and in any order.
+- **chained replay**: the tasks chain subtasks, and a task's second subtask starts where its first
+  ended (the arm there, the first's object moved), not from the kitchen's start state. Fresh
+  demonstrations of two subtasks in order are replayed from the start state (are both done?) and
+  from the recorded state just after the first is done (is the second done?). If the second part
+  replays, the skills can do it from there, and what a task lacks is the prior or RL choosing them.
 
 Demonstrations are made fresh with seeds that no dataset collection uses (see
 :func:`fidelity_seeds`), with the dataset's action noise.
@@ -184,14 +189,15 @@ def _restore(env: KitchenTaskEnv, demo: EpisodeRecord, step: int) -> np.ndarray:
 
 
 def _run_skill(
-    env: KitchenTaskEnv, decoder: SkillDecoder, obs: np.ndarray, z: np.ndarray, steps: int, watch: str | None = None
-) -> tuple[np.ndarray, bool]:
-    """Execute skill z for ``steps`` env steps; also whether subtask ``watch`` was done at some step."""
+    env: KitchenTaskEnv, decoder: SkillDecoder, obs: np.ndarray, z: np.ndarray, steps: int, watch: Sequence[str] = ()
+) -> tuple[np.ndarray, set[str]]:
+    """Execute skill z for ``steps`` env steps; also which subtasks of ``watch`` were done at some step."""
     decoder.start(z)
-    done = False
+    done: set[str] = set()
     for k in range(steps):
         obs, _, _, _, _ = env.step(decoder.action(obs, k))
-        done = done or (watch is not None and watch in subtasks_done(env.qpos, (watch,)))
+        if watch:
+            done.update(subtasks_done(env.qpos, watch))
     return obs, done
 
 
@@ -210,14 +216,30 @@ def replay_skills(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecor
     starts = replay_windows(demo, decoder.horizon)
     if len(zs) != len(starts):
         raise ValueError(f"Got {len(zs)} skills for the {len(starts)} windows of replay_windows(demo, {decoder.horizon}).")
-    obs = _restore(env, demo, 0)
+    return subtask in _replay_from(env, decoder, demo, starts, zs, (subtask,), stop_when_done=True)
+
+
+def _replay_from(
+    env: KitchenTaskEnv,
+    decoder: SkillDecoder,
+    demo: EpisodeRecord,
+    starts: Sequence[int],
+    zs: np.ndarray,
+    watch: Sequence[str],
+    stop_when_done: bool = False,
+) -> set[str]:
+    """Execute ``zs`` (one per window at ``starts``, consecutive windows of :func:`replay_windows`) from
+    the recorded state at ``starts[0]``; the subtasks of ``watch`` done at some step."""
+    obs = _restore(env, demo, starts[0])
     # An end-aligned last window overlaps its predecessor: run only the steps the demonstration has left.
     steps = [b - a for a, b in zip(starts, starts[1:])] + [decoder.horizon]
+    done: set[str] = set()
     for z, n in zip(zs, steps):
-        obs, done = _run_skill(env, decoder, obs, z, n, watch=subtask)
-        if done:
-            return True
-    return False
+        obs, now = _run_skill(env, decoder, obs, z, n, watch=watch)
+        done |= now
+        if stop_when_done and done >= set(watch):
+            break
+    return done
 
 
 def end_effector(env: KitchenTaskEnv, qpos: np.ndarray) -> np.ndarray:
@@ -353,3 +375,85 @@ def prior_task_rollouts(decoder: SkillDecoder, task: str, episodes: int, seed: i
         "success": float(np.mean([n == len(subtasks) for n in ordered])),
         "episodes_completing_each_subtask": any_order,
     }
+
+
+# ---------------------------------------------------------------------------- chained subtasks
+
+#: Base of the two-subtask demonstrations' seeds (:func:`chained_demonstrations`): one block of
+#: 10,000 per ordered pair, above the one-subtask blocks of :data:`FIDELITY_SEED_BASE`.
+CHAIN_SEED_BASE = 3_000_000
+
+
+def chain_seeds(pair: Sequence[str], count: int) -> list[int]:
+    """The first ``count`` demonstration seeds of an ordered pair of subtasks."""
+    block = len(SUBTASKS) * SUBTASKS.index(pair[0]) + SUBTASKS.index(pair[1])
+    return [CHAIN_SEED_BASE + 10_000 * block + i for i in range(count)]
+
+
+def chained_demonstrations(
+    env: KitchenTaskEnv, pair: Sequence[str], count: int, action_noise: float = DEMO_ACTION_NOISE
+) -> list[EpisodeRecord]:
+    """``count`` scripted demonstrations of two subtasks in order (``pair``) that complete both.
+
+    :param env: a kitchen env (any task; the demonstration sets its own subtasks)
+    :param pair: the ordered subtasks, e.g. ``("kettle", "bottom burner")``; the seeds are the pair's
+        own (:func:`chain_seeds`), so every checkpoint is measured on the same demonstrations
+    :param count: how many completed demonstrations to return
+    :param action_noise: the dataset's action noise
+    """
+    from sb3_skip.experts import rollout_expert
+
+    pair = validate_subtasks(pair)
+    if len(pair) != 2 or pair[0] == pair[1]:
+        raise ValueError(f"A pair is two different subtasks, got {list(pair)}.")
+    demos: list[EpisodeRecord] = []
+    for seed in chain_seeds(pair, 4 * count):
+        demo = rollout_expert(env, list(pair), seed, action_noise=action_noise)
+        if list(demo.subtasks_completed[:2]) == list(pair):
+            demos.append(demo)
+        if len(demos) == count:
+            return demos
+    raise RuntimeError(f"The scripted expert completed {list(pair)} in only {len(demos)} of {4 * count} tries.")
+
+
+def first_done_step(demo: EpisodeRecord, subtask: str) -> int:
+    """The first recorded step at which ``subtask`` is done."""
+    for step, qpos in enumerate(demo.qpos):
+        if subtask in subtasks_done(qpos, (subtask,)):
+            return step
+    raise ValueError(f"The demonstration (seed {demo.seed}) never completes {subtask!r}.")
+
+
+@dataclass
+class ChainReplay:
+    """Posterior replay of one two-subtask demonstration (:func:`chain_replay`).
+
+    :param both: the replay from the start state completed both subtasks
+    :param second: the replay of the second part, from the recorded state at the first window
+        boundary after the first subtask is done, completed the second subtask
+    :param ee_error: one-skill end-effector errors (metres) of the second part's full windows
+    """
+
+    both: bool
+    second: bool
+    ee_error: np.ndarray = field(repr=False)
+
+
+def chain_replay(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, pair: Sequence[str]) -> ChainReplay:
+    """Can the skills do the second subtask of ``pair`` from where the first ends? (module docstring)
+
+    The second part begins at the first window of :func:`replay_windows` that starts once the first
+    subtask is done, so errors of the first part do not carry into it.
+    """
+    first, second = pair
+    starts = replay_windows(demo, decoder.horizon)
+    zs = posterior_means(decoder, demo, starts)
+    both = set(pair) <= _replay_from(env, decoder, demo, starts, zs, pair, stop_when_done=True)
+    done_at = first_done_step(demo, first)
+    boundary = next((i for i, s in enumerate(starts) if s >= done_at), None)
+    if boundary is None:
+        raise ValueError(f"The demonstration (seed {demo.seed}) has no window after {first!r} is done.")
+    tail = _replay_from(env, decoder, demo, starts[boundary:], zs[boundary:], (second,), stop_when_done=True)
+    full = [(s, z) for s, z in zip(starts[boundary:], zs[boundary:]) if s + decoder.horizon < len(demo.actions)]
+    errors = np.asarray([window_errors(env, decoder, demo, s, z)[0] for s, z in full])
+    return ChainReplay(both, second in tail, errors)
