@@ -182,9 +182,8 @@ class SkillExtractor:
 
     def window_weights(self, states: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """The weight of each window under the configured weighting."""
-        classifier = None if self.config.weighting == "none" else self.classifier
         return window_weights(
-            classifier, self.classifier_normalizer, states, actions, self.config.weighting, self.config.temperature
+            self.classifier, self.classifier_normalizer, states, actions, self.config.weighting, self.config.temperature
         )
 
     def learning_rate(self, step: int) -> float:
@@ -272,10 +271,7 @@ class SkillExtractor:
         if self.config.kind != "skills":
             return None, None
         self.model.eval()
-        keep_all = self.config.weighting == "none"
-        means, divergences = upper_half_statistics(
-            self.model, self.normalizer, self.sampler, self.rng, self.window_weights, keep_all
-        )
+        means, divergences = upper_half_statistics(self.model, self.normalizer, self.sampler, self.rng, self.window_weights)
         return np.quantile(means, quantile, axis=0), float(divergences.mean())
 
     def run(self) -> SkillCheckpoint:

@@ -198,9 +198,8 @@ class PriorRefitter:
         ``prior_divergence``: windows drawn uniformly, so the importance correction of training's weighted
         draws does not lift rarely drawn noise windows into that half."""
         rng = np.random.default_rng(self.config.seed + 1)
-        keep_all = self.weighting == "none" or self.checkpoint.classifier is None
         model, normalizer = self.checkpoint.model, self.checkpoint.normalizer
-        _, divergences = upper_half_statistics(model, normalizer, self.sampler, rng, self.window_weights, keep_all, batches)
+        _, divergences = upper_half_statistics(model, normalizer, self.sampler, rng, self.window_weights, batches)
         return float(divergences.mean())
 
     # ---- resumable state ---------------------------------------------------------------------------

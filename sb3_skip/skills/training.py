@@ -83,7 +83,6 @@ def upper_half_statistics(
     sampler: WindowSampler,
     rng: np.random.Generator,
     weights_of: Callable[[th.Tensor, th.Tensor], th.Tensor],
-    keep_all: bool,
     batches: int = 20,
 ) -> tuple[np.ndarray, np.ndarray]:
     """|posterior mean| and KL(q(z | window) || p(z | s_0)) of uniformly drawn windows, those in the upper half by weight.
@@ -92,8 +91,8 @@ def upper_half_statistics(
     :param normalizer: its state normalisation
     :param sampler: the windows
     :param rng: draws 256 windows per batch
-    :param weights_of: ``(states, actions) -> weights`` of the raw windows
-    :param keep_all: keep every window (no feedback: all weigh alike)
+    :param weights_of: ``(states, actions) -> weights`` of the raw windows (all alike without feedback:
+        then every window is kept)
     :return: the kept windows' |posterior means| (N, latent) and divergences summed over dimensions (N,)
     """
     horizon = model.config.horizon
@@ -107,5 +106,5 @@ def upper_half_statistics(
         divergences.append(model.prior_divergence(mean_q, log_std_q, normalized[:, 0]))
         weights.append(weights_of(states, actions))
     means, divergences, weights = th.cat(means).numpy(), th.cat(divergences).numpy(), th.cat(weights).numpy()
-    keep = np.ones(len(weights), bool) if keep_all else weights >= np.quantile(weights, 0.5)
+    keep = weights >= np.quantile(weights, 0.5)
     return means[keep], divergences[keep]
