@@ -16,7 +16,11 @@ PREF_DIR is the run's preference folder (``reward_model.pt``, ``state.pt``). Thr
    (observation, skill) is scored by the reward model (its ensemble mean plus its ``reward_offset``,
    the reward the agent was trained on) and summed per episode. A reward model that gives an agent
    that fails the task a higher learned return than one that solves it is being exploited:
-   optimising it undoes the task.
+   optimising it undoes the task. With ``--critic NAME`` (one of the agents), that agent's critic
+   also values every agent's first skill at the start state (the smaller of its twin Q's, mean over
+   the episodes): a critic that ranks the agents otherwise than the learned return does learned
+   its values from something else than the reward model's reward (for instance, from episodes that
+   terminated: the kitchen ends an episode when its task is done).
 """
 
 from __future__ import annotations
@@ -65,8 +69,9 @@ def start_state_rewards(reward_model: RewardEnsemble, env, seed: int, n: int = 2
 
 
 def rollouts(model, env, reward_model: RewardEnsemble, episodes: int, seed: int) -> dict[str, np.ndarray]:
-    """Learned return, true success and subtasks of ``episodes`` deterministic episodes."""
-    learned, success, subtasks = [], [], []
+    """Learned return, true success and subtasks of ``episodes`` deterministic episodes, and each
+    episode's first observation and skill."""
+    learned, success, subtasks, first_obs, first_skill = [], [], [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         observations, skills, done, info = [], [], False, {}
@@ -76,11 +81,27 @@ def rollouts(model, env, reward_model: RewardEnsemble, episodes: int, seed: int)
             skills.append(action)
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
+        first_obs.append(observations[0])
+        first_skill.append(skills[0])
         # The RL reward (mean + offset): episodes that end at success are shorter, so the offset counts.
         learned.append(float(reward_model.transition_rewards(np.asarray(observations), np.asarray(skills)).sum()))
         success.append(bool(info.get("is_success", False)))
         subtasks.append(int(info.get("subtasks_completed", 0)))
-    return {"learned": np.asarray(learned), "success": np.asarray(success), "subtasks": np.asarray(subtasks)}
+    return {
+        "learned": np.asarray(learned),
+        "success": np.asarray(success),
+        "subtasks": np.asarray(subtasks),
+        "first_obs": np.asarray(first_obs),
+        "first_skill": np.asarray(first_skill),
+    }
+
+
+def critic_values(model, obs: np.ndarray, skills: np.ndarray) -> np.ndarray:
+    """The smaller of a SAC model's twin Q's for a batch of observations and skills (env units)."""
+    obs_tensor = model.policy.obs_to_tensor(obs)[0]
+    actions = th.as_tensor(model.policy.scale_action(skills), dtype=th.float32, device=model.device)
+    with th.no_grad():
+        return th.min(th.cat(model.critic(obs_tensor, actions), dim=1), dim=1).values.cpu().numpy()
 
 
 def main() -> None:
@@ -92,7 +113,11 @@ def main() -> None:
     parser.add_argument("--labels", type=int, default=None, help="look at the first N labels (default: all)")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--critic", default=None, help="NAME of one of --models whose critic values each agent's first skill")
     args = parser.parse_args()
+    agents = dict(pair.split("=", 1) for pair in args.models)
+    if args.critic is not None and args.critic not in agents:
+        parser.error(f"--critic {args.critic!r} names none of --models ({', '.join(agents) or 'none given'}).")
     th.set_num_threads(1)
     task = next((t for t in TASKS.values() if t.env_id == args.env), None)
     if task is None:
@@ -110,12 +135,18 @@ def main() -> None:
         f"2. reward model version {reward_model.version}, r(start state, z) over {len(r)} uniform skills: mean {r.mean():.2f}, "
         f"sd {r.std():.2f}, 5th-95th percentile {np.quantile(r, 0.05):.2f} .. {np.quantile(r, 0.95):.2f}"
     )
-    if args.models:
+    models = {name: load_agent(path) for name, path in agents.items()}
+    critic = models.get(args.critic)
+    if models:
         print(f"3. agents, {args.episodes} deterministic episodes each")
-        print(f"{'agent':<24}{'task success':>14}{'learned return, mean +- sd':>30}")
-    for name, path in (pair.split("=", 1) for pair in args.models):
-        r = rollouts(load_agent(path), env, reward_model, args.episodes, args.seed)
-        print(f"{name:<24}{r['success'].mean():>14.0%}{r['learned'].mean():>22.2f} +- {r['learned'].std():.2f}")
+        q_column = f"  {args.critic}'s critic: Q(s0, first skill)" if critic is not None else ""
+        print(f"{'agent':<24}{'task success':>14}{'learned return, mean +- sd':>30}{q_column}")
+    for name, model in models.items():
+        r = rollouts(model, env, reward_model, args.episodes, args.seed)
+        line = f"{name:<24}{r['success'].mean():>14.0%}{r['learned'].mean():>22.2f} +- {r['learned'].std():.2f}"
+        if critic is not None:
+            line += f"{critic_values(critic, r['first_obs'], r['first_skill']).mean():>{len(q_column)}.2f}"
+        print(line)
 
 
 if __name__ == "__main__":

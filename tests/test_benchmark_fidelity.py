@@ -182,3 +182,18 @@ def test_chain_seeds_are_the_pairs_own_and_a_pair_is_two_subtasks():
         fidelity.chained_demonstrations(env, ("kettle", "kettle"), 1)
     with pytest.raises(ValueError, match="Unknown kitchen subtask"):
         fidelity.chained_demonstrations(env, ("kettle", "toaster"), 1)
+
+
+def test_the_second_part_replays_from_every_boundary_between_the_completions(env_and_chained_demo, window_starts_as_skills):
+    env, demo = env_and_chained_demo
+    pair = ("light switch", "slide cabinet")
+    exact = fidelity.second_part_replays(env, ReplayDecoder(demo), demo, pair)
+    begin, end = (fidelity.first_done_step(demo, name) for name in pair)
+    windows = [s for s in fidelity.replay_windows(demo, 10) if begin <= s < end]
+    # One replay per boundary, counting down to the window in which the demonstration does it.
+    assert [ahead for ahead, _ in exact] == list(range(len(windows), 0, -1)) and all(done for _, done in exact)
+    idle = fidelity.second_part_replays(env, ReplayDecoder(demo, zero=True), demo, pair)
+    # Doing nothing fails from every boundary but perhaps the last (a door already moving may finish).
+    assert len(idle) == len(exact) >= 3 and not any(done for ahead, done in idle if ahead > 1)
+    with pytest.raises(ValueError, match="before"):
+        fidelity.second_part_replays(env, ReplayDecoder(demo), demo, pair[::-1])

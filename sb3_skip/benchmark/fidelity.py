@@ -22,6 +22,9 @@ Three measurements of a skill checkpoint, each on the thing itself rather than o
   demonstrations of two subtasks in order are replayed from the start state (are both done?) and
   from the recorded state just after the first is done (is the second done?). If the second part
   replays, the skills can do it from there, and what a task lacks is the prior or RL choosing them.
+  Replayed from every window boundary between the two completions in turn (:func:`second_part_replays`),
+  it shows how far ahead of the second subtask the replay can start and still do it: how fast
+  the skills' errors compound over the path between the two.
 
 Demonstrations are made fresh with seeds that no dataset collection uses (see
 :func:`fidelity_seeds`), with the dataset's action noise.
@@ -457,3 +460,28 @@ def chain_replay(env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord
     full = [(s, z) for s, z in zip(starts[boundary:], zs[boundary:]) if s + decoder.horizon < len(demo.actions)]
     errors = np.asarray([window_errors(env, decoder, demo, s, z)[0] for s, z in full])
     return ChainReplay(both, second in tail, errors)
+
+
+def second_part_replays(
+    env: KitchenTaskEnv, decoder: SkillDecoder, demo: EpisodeRecord, pair: Sequence[str]
+) -> list[tuple[int, bool]]:
+    """The second subtask of ``pair`` replayed from each window boundary between the two completions.
+
+    For every window of :func:`replay_windows` that starts once the first subtask is done and
+    before the second is, the demonstration's posterior means are executed from its recorded state
+    there. Returned per start, in order: how many skills the demonstration still took to get the
+    second subtask done (1: it got done within that window), and whether the replay did it.
+    """
+    first, second = pair
+    starts = replay_windows(demo, decoder.horizon)
+    zs = posterior_means(decoder, demo, starts)
+    begin, end = first_done_step(demo, first), first_done_step(demo, second)
+    if end <= begin:
+        raise ValueError(f"The demonstration (seed {demo.seed}) does {second!r} before {first!r}.")
+    results = []
+    for i, start in enumerate(starts):
+        if begin <= start < end:
+            ahead = sum(1 for s in starts[i:] if s < end)
+            done = second in _replay_from(env, decoder, demo, starts[i:], zs[i:], (second,), stop_when_done=True)
+            results.append((ahead, done))
+    return results
