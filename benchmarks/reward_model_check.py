@@ -18,8 +18,8 @@ PREF_DIR is the run's preference folder (``reward_model.pt``, ``state.pt``). Thr
    that fails the task a higher learned return than one that solves it is being exploited:
    optimising it undoes the task. With ``--critic NAME`` (one of the agents), that agent's critic
    also values every agent's first skill at the start state (the smaller of its twin Q's, mean over
-   the episodes): a critic that ranks the agents otherwise than the learned return does learned
-   its values from something else than the reward model's reward (for instance, from episodes that
+   the episodes): a critic that ranks the agents otherwise than the learned return has learned its
+   values from something other than the reward model's reward (for instance, from episodes that
    terminated: the kitchen ends an episode when its task is done).
 """
 
@@ -115,6 +115,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--critic", default=None, help="NAME of one of --models whose critic values each agent's first skill")
     args = parser.parse_args()
+    malformed = [pair for pair in args.models if "=" not in pair]
+    if malformed:
+        parser.error(f"--models takes NAME=MODEL.zip pairs, got {malformed}.")
     agents = dict(pair.split("=", 1) for pair in args.models)
     if args.critic is not None and args.critic not in agents:
         parser.error(f"--critic {args.critic!r} names none of --models ({', '.join(agents) or 'none given'}).")
