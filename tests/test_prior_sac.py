@@ -97,6 +97,43 @@ def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
     assert model.log_alpha.item() > 0.0  # started at log(1) = 0; divergence > target raises alpha
 
 
+def _critic_after_idle_updates(skills, divergence_in_target: bool) -> float:
+    """Mean Q over the buffer after critic updates on transitions that earn 0 and never end."""
+    model = _model(
+        skills,
+        learning_starts=1000,
+        gamma=0.9,
+        tau=1.0,
+        alpha_init=10.0,
+        learn_alpha=False,
+        learning_rate=3e-3,
+        divergence_in_target=divergence_in_target,
+    )
+    model.learn(total_timesteps=60)  # fills the buffer; no update before learning_starts
+    for _ in range(4):
+        _moved_away_from_the_prior(model)
+    model.replay_buffer.rewards[:] = 0.0
+    model.replay_buffer.dones[:] = 0.0
+    model.train(gradient_steps=1000, batch_size=32)
+    obs = th.as_tensor(model.replay_buffer.observations[:60, 0], dtype=th.float32)
+    actions = th.as_tensor(model.replay_buffer.actions[:60, 0], dtype=th.float32)
+    with th.no_grad():
+        return float(th.min(th.cat(model.critic(obs, actions), dim=1), dim=1).values.mean())
+
+
+def test_the_divergence_can_be_left_out_of_the_critic_s_target(skills, tmp_path):
+    # With the term the critic learns the discounted divergence ahead, -alpha D / (1 - gamma) (alpha 10,
+    # gamma 0.9: -100 D); without it, the value of a reward of 0. The actor's loss keeps alpha D either way.
+    with_term, without = _critic_after_idle_updates(skills, True), _critic_after_idle_updates(skills, False)
+    assert with_term < -0.5 and abs(without) < 0.1 * abs(with_term)
+    model = _model(skills, divergence_in_target=False)
+    model.save(tmp_path / "no_term.zip")
+    assert PriorSAC.load(tmp_path / "no_term.zip").divergence_in_target is False
+    assert _model(skills).divergence_in_target is True  # SPiRL's target by default
+    with pytest.raises(ValueError, match="True or False"):
+        _model(skills, divergence_in_target="no")
+
+
 def test_an_auto_target_divergence_is_the_checkpoint_s_measured_one_and_is_saved(skills, tmp_path):
     measured = dataclasses.replace(skills, prior_divergence=7.5)
     model = _model(measured, target_divergence="auto")

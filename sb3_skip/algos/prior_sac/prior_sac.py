@@ -8,6 +8,13 @@ learned prior: critic target ``r + gamma (1 - d) [min Q'(s', a') - alpha D(s')]`
 ``alpha D(s) - min Q(s, a~)``, and alpha tuned so that D stays near a target divergence. The actor
 starts as a copy of the prior and warm-up actions are sampled from the prior.
 
+``divergence_in_target=False`` drops ``- alpha D(s')`` from the critic's target, so Q is the value of
+the reward alone and the divergence shapes only the actor, state by state. The kitchen's time limits
+are bootstrapped (truncation is not termination), so with the term the divergence ahead of a state
+weighs about ``alpha / (1 - gamma)`` = 100 alpha per nat and skill, for as long as the episode goes on;
+on a task whose first subtask does not end the episode (kb), a few tenths of a nat more per skill
+after one subtask than after another outweigh the task reward of 1 for doing it.
+
 SPiRL's prior is one Gaussian, and D is its analytic KL to the actor's. A mixture prior (skills
 extracted with ``--prior-components K``, :class:`~sb3_skip.skills.model.MixturePrior`) has a mode
 per way to go on from a state, where one Gaussian sits between them; D is then estimated at the
@@ -75,6 +82,9 @@ class PriorSAC(SAC):
     :param latent_scale: override of the checkpoint's action-box scale
     :param prior_fit_steps: with a mixture prior (skills extracted with ``--prior-components K``), the
         actor's gradient steps toward the prior before RL (:meth:`fit_actor_to_prior`); unused otherwise
+    :param divergence_in_target: subtract ``alpha D(s')`` in the critic's target (SPiRL's soft value);
+        ``False``: the critic learns the reward's value alone and the divergence acts on the actor only
+        (module docstring)
     :param kwargs: everything else as for SB3's ``SAC`` (``ent_coef`` and ``target_entropy`` are unused)
     """
 
@@ -94,6 +104,7 @@ class PriorSAC(SAC):
         prior_std_scale: float = 1.0,
         latent_scale: float | None = None,
         prior_fit_steps: int = 2000,
+        divergence_in_target: bool = True,
         learning_rate: float | Schedule = 3e-4,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -108,6 +119,9 @@ class PriorSAC(SAC):
                 f"prior_fit_steps={prior_fit_steps!r}: the actor's fit to a mixture prior takes an integer >= 0 steps."
             )
         self.prior_fit_steps = prior_fit_steps
+        if not isinstance(divergence_in_target, bool):
+            raise ValueError(f"divergence_in_target={divergence_in_target!r}: pass True or False.")
+        self.divergence_in_target = divergence_in_target
         self._actor_fitted = False
         self._skills = None
         policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
@@ -226,7 +240,9 @@ class PriorSAC(SAC):
             with th.no_grad():
                 next_actions, next_divergence = self.act_and_diverge(data.next_observations, prior_next)
                 next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
-                next_q = th.min(next_q, dim=1, keepdim=True)[0] - alpha * next_divergence
+                next_q = th.min(next_q, dim=1, keepdim=True)[0]
+                if self.divergence_in_target:
+                    next_q = next_q - alpha * next_divergence
                 target_q = data.rewards + (1 - data.dones) * discounts * next_q
             current_q = self.critic(data.observations, data.actions)
             critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
