@@ -24,7 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark.fidelity import chained_demonstrations, second_part_replays  # noqa: E402
-from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
+from sb3_skip.common.arguments import add_action_noise_argument, subtask_pair  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
@@ -36,14 +36,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--skills", default=None, help="skill checkpoint (default: the embedded one)")
     parser.add_argument("--demos", type=int, default=20, help="demonstrations per pair")
-    parser.add_argument("--pairs", nargs="+", default=["kettle,bottom burner"], help="ordered pairs FIRST,SECOND")
+    parser.add_argument("--pairs", nargs="+", type=subtask_pair, default=None, help="ordered pairs FIRST,SECOND")
     parser.add_argument("--bin", type=int, default=2, help="skills ahead per row of the table")
     add_action_noise_argument(parser, DEMO_ACTION_NOISE)
     args = parser.parse_args()
-    pairs = [tuple(p.split(",")) for p in args.pairs]
-    for pair in pairs:
-        if len(pair) != 2 or not set(pair) <= set(SUBTASKS) or pair[0] == pair[1]:
-            parser.error(f"--pairs takes FIRST,SECOND, two different subtasks of {list(SUBTASKS)}; got {','.join(pair)!r}")
+    pairs = args.pairs or [subtask_pair(p) for p in ["kettle,bottom burner"]]
     if args.demos < 1 or args.bin < 1:
         parser.error(f"--demos and --bin must be >= 1, got {args.demos} and {args.bin}")
     th.set_num_threads(1)

@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 import torch as th  # noqa: E402
 
 from sb3_skip.benchmark.fidelity import chain_replay, chain_seeds, chained_demonstrations, check_seeds_unused  # noqa: E402
-from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
+from sb3_skip.common.arguments import add_action_noise_argument, subtask_pair  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, KitchenTaskEnv  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
@@ -38,14 +38,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--skills", default=None, help="skill checkpoint (default: the embedded one)")
     parser.add_argument("--demos", type=int, default=20, help="demonstrations per pair")
-    parser.add_argument("--pairs", nargs="+", default=TASK_TRANSITIONS, help="ordered pairs FIRST,SECOND")
+    parser.add_argument("--pairs", nargs="+", type=subtask_pair, default=None, help="ordered pairs FIRST,SECOND")
     parser.add_argument("--dataset", default=None, help="training dataset whose seeds the demonstrations must avoid")
     add_action_noise_argument(parser, DEMO_ACTION_NOISE)
     args = parser.parse_args()
-    pairs = [tuple(p.split(",")) for p in args.pairs]
-    for pair in pairs:
-        if len(pair) != 2 or not set(pair) <= set(SUBTASKS) or pair[0] == pair[1]:
-            parser.error(f"--pairs takes FIRST,SECOND, two different subtasks of {list(SUBTASKS)}; got {','.join(pair)!r}")
+    pairs = args.pairs or [subtask_pair(p) for p in TASK_TRANSITIONS]
     if args.demos < 1:
         parser.error(f"--demos must be >= 1, got {args.demos}")
     if args.dataset:

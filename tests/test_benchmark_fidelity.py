@@ -197,3 +197,14 @@ def test_the_second_part_replays_from_every_boundary_between_the_completions(env
     assert len(idle) == len(exact) >= 3 and not any(done for ahead, done in idle if ahead > 1)
     with pytest.raises(ValueError, match="before"):
         fidelity.second_part_replays(env, ReplayDecoder(demo), demo, pair[::-1])
+
+
+def test_a_pair_argument_is_two_different_kitchen_subtasks():
+    import argparse
+
+    from sb3_skip.common.arguments import subtask_pair
+
+    assert subtask_pair("kettle, bottom burner") == ("kettle", "bottom burner")
+    for text in ("kettle", "kettle,kettle", "kettle,toaster", "microwave,kettle,bottom burner"):
+        with pytest.raises(argparse.ArgumentTypeError, match="two different subtasks"):
+            subtask_pair(text)

@@ -25,3 +25,13 @@ def add_action_noise_argument(
     :param help: the option's help text
     """
     parser.add_argument("--action-noise", type=noise_std, default=default, help=help)
+
+
+def subtask_pair(text: str) -> tuple[str, str]:
+    """argparse type of an ordered pair of kitchen subtasks, ``FIRST,SECOND`` (two different ones)."""
+    from sb3_skip.envs.kitchen import SUBTASKS
+
+    pair = tuple(name.strip() for name in text.split(","))
+    if len(pair) != 2 or not set(pair) <= set(SUBTASKS) or pair[0] == pair[1]:
+        raise argparse.ArgumentTypeError(f"takes FIRST,SECOND, two different subtasks of {list(SUBTASKS)}; got {text!r}")
+    return pair
