@@ -40,7 +40,7 @@ def main() -> None:
     parser.add_argument("--bin", type=int, default=2, help="skills ahead per row of the table")
     add_action_noise_argument(parser, DEMO_ACTION_NOISE)
     args = parser.parse_args()
-    pairs = args.pairs or [subtask_pair(p) for p in ["kettle,bottom burner"]]
+    pairs = args.pairs or [("kettle", "bottom burner")]
     if args.demos < 1 or args.bin < 1:
         parser.error(f"--demos and --bin must be >= 1, got {args.demos} and {args.bin}")
     th.set_num_threads(1)
