@@ -134,6 +134,57 @@ def test_the_divergence_can_be_left_out_of_the_critic_s_target(skills, tmp_path)
         _model(skills, divergence_in_target="no")
 
 
+def test_a_time_limit_is_stored_as_a_terminal_when_asked(skills, tmp_path):
+    # FakeKitchen(60 env steps) under the skill env: every 6th skill transition is a truncation.
+    for as_terminals, sampled_done in ((True, 1.0), (False, 0.0)):
+        model = _model(skills, learning_starts=1000, time_limits_as_terminals=as_terminals)
+        model.learn(total_timesteps=60)
+        last = np.arange(5, 60, 6)  # the truncated transitions
+        assert model.replay_buffer.dones[last, 0].tolist() == [1.0] * len(last)
+        assert model.replay_buffer.dones[:60, 0].sum() == len(last)
+        batch = model.replay_buffer._get_samples(last)
+        assert batch.dones.flatten().tolist() == [sampled_done] * len(last)
+    model.save(tmp_path / "terminals.zip")
+    assert PriorSAC.load(tmp_path / "terminals.zip").replay_buffer_kwargs["handle_timeout_termination"] is True
+    model = _model(skills, time_limits_as_terminals=True)
+    model.save(tmp_path / "terminals.zip")
+    loaded = PriorSAC.load(tmp_path / "terminals.zip")
+    assert loaded.time_limits_as_terminals is True and loaded.replay_buffer_kwargs["handle_timeout_termination"] is False
+    with pytest.raises(ValueError, match="contradicts"):
+        _model(skills, time_limits_as_terminals=True, replay_buffer_kwargs=dict(handle_timeout_termination=True))
+    with pytest.raises(ValueError, match="True or False"):
+        _model(skills, time_limits_as_terminals=1)
+
+
+def _critic_of_costly_steps(skills, time_limits_as_terminals: bool) -> float:
+    """Mean Q over a buffer of episodes of 6 skills that each cost 1, after critic updates."""
+    model = _model(
+        skills,
+        learning_starts=1000,
+        gamma=0.9,
+        tau=1.0,
+        learn_alpha=False,
+        learning_rate=3e-3,
+        divergence_in_target=False,
+        time_limits_as_terminals=time_limits_as_terminals,
+    )
+    model.learn(total_timesteps=60)
+    model.replay_buffer.rewards[:] = -1.0
+    model.train(gradient_steps=1000, batch_size=32)
+    obs = th.as_tensor(model.replay_buffer.observations[:60, 0], dtype=th.float32)
+    actions = th.as_tensor(model.replay_buffer.actions[:60, 0], dtype=th.float32)
+    with th.no_grad():
+        return float(th.min(th.cat(model.critic(obs, actions), dim=1), dim=1).values.mean())
+
+
+def test_with_terminal_time_limits_the_critic_is_bounded_by_the_skills_left(skills):
+    # Bootstrapped through the limit, a cost of 1 per skill is worth -1 / (1 - gamma) = -10 everywhere;
+    # stored as terminals, at most the 6 skills left in an episode: about -3 on average over its steps.
+    bounded, bootstrapped = _critic_of_costly_steps(skills, True), _critic_of_costly_steps(skills, False)
+    assert -5.5 < bounded < -2.0
+    assert bootstrapped < -7.0
+
+
 def test_an_auto_target_divergence_is_the_checkpoint_s_measured_one_and_is_saved(skills, tmp_path):
     measured = dataclasses.replace(skills, prior_divergence=7.5)
     model = _model(measured, target_divergence="auto")

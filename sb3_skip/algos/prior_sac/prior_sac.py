@@ -61,6 +61,19 @@ def resolve_target_divergence(target_divergence: float | str, skills: SkillCheck
     return float(target_divergence)
 
 
+def _timeout_handling(replay_buffer_kwargs: dict[str, Any] | None, time_limits_as_terminals: bool) -> dict[str, Any]:
+    """The replay buffer's kwargs with ``handle_timeout_termination`` set from ``time_limits_as_terminals``."""
+    kwargs = dict(replay_buffer_kwargs or {})
+    wanted = not time_limits_as_terminals
+    if kwargs.get("handle_timeout_termination", wanted) != wanted:
+        raise ValueError(
+            f"time_limits_as_terminals={time_limits_as_terminals} contradicts replay_buffer_kwargs' "
+            f"handle_timeout_termination={kwargs['handle_timeout_termination']}: set only time_limits_as_terminals."
+        )
+    kwargs["handle_timeout_termination"] = wanted
+    return kwargs
+
+
 class PriorSAC(SAC):
     """SAC regularised toward a learned prior (see the module docstring).
 
@@ -85,6 +98,10 @@ class PriorSAC(SAC):
     :param divergence_in_target: subtract ``alpha D(s')`` in the critic's target (SPiRL's soft value);
         ``False``: the critic learns the reward's value alone and the divergence acts on the actor only
         (module docstring)
+    :param time_limits_as_terminals: store a time-limit truncation in the replay buffer as a terminal,
+        as SPiRL's and SkiP's samplers do (``done = True`` at the rollout's limit), so the critic bootstraps
+        nothing past the episode's end; ``False``: SB3's default (``handle_timeout_termination``),
+        bootstrapping through truncation (module docstring)
     :param kwargs: everything else as for SB3's ``SAC`` (``ent_coef`` and ``target_entropy`` are unused)
     """
 
@@ -105,6 +122,7 @@ class PriorSAC(SAC):
         latent_scale: float | None = None,
         prior_fit_steps: int = 2000,
         divergence_in_target: bool = True,
+        time_limits_as_terminals: bool = False,
         learning_rate: float | Schedule = 3e-4,
         _init_setup_model: bool = True,
         **kwargs: Any,
@@ -122,6 +140,10 @@ class PriorSAC(SAC):
         if not isinstance(divergence_in_target, bool):
             raise ValueError(f"divergence_in_target={divergence_in_target!r}: pass True or False.")
         self.divergence_in_target = divergence_in_target
+        if not isinstance(time_limits_as_terminals, bool):
+            raise ValueError(f"time_limits_as_terminals={time_limits_as_terminals!r}: pass True or False.")
+        self.time_limits_as_terminals = time_limits_as_terminals
+        kwargs["replay_buffer_kwargs"] = _timeout_handling(kwargs.get("replay_buffer_kwargs"), time_limits_as_terminals)
         self._actor_fitted = False
         self._skills = None
         policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
