@@ -102,7 +102,7 @@ PROFILES: dict[str, Profile] = {
         env_steps=100_000,
         note="100k env steps per run (the first 50k are the prior warm-up of the skill-space SAC), sized for "
         "about an hour on an otherwise idle 2-core machine: six single-threaded runs, two at a time "
-        "(`sb3-skip quickstart`, 80k env steps of the same kind, used 8.3 CPU-minutes on 2026-12-16). Wall and CPU minutes "
+        "(`sb3-skip quickstart`, 80k env steps of the same kind, uses about 8 CPU-minutes). Wall and CPU minutes "
         "of each run are in results.csv.",
     ),
     "paper": Profile(

@@ -126,8 +126,8 @@ def sample_subtask_sequence(
     :param first_weights: relative probability of each subtask coming first (missing ones: 0);
         ``None`` draws the first subtask uniformly too
     :param successor_weights: for a subtask, the relative weight of each subtask coming right after it
-        (missing ones: 1, 0: never), e.g. :data:`CHAINED_SUCCESSOR_WEIGHTS`; ``None``: uniform, the draw of
-        datasets collected before 2026-12-17's ``--ordering`` (the same random stream)
+        (missing ones: 1, 0: never), e.g. :data:`CHAINED_SUCCESSOR_WEIGHTS`; ``None``: uniform (the draw of
+        ``--ordering uniform``: one random permutation of the other subtasks)
     """
     if first_weights is None:
         first_weights = {name: 1.0 for name in SUBTASKS}
@@ -166,8 +166,8 @@ class ScriptedExpert:
         ``ExpertStyle()`` for the plain, unrandomised controller
     :param action_noise: standard deviation of Gaussian noise added to every action
     :param gains: the arm controller's gains; ``None`` uses the defaults (smoothed, unsaturated
-        commands), :data:`~sb3_skip.experts.ik.UNSMOOTHED_GAINS` the unsmoothed controller of the
-        datasets collected before 2026-12-16
+        commands), :data:`~sb3_skip.experts.ik.UNSMOOTHED_GAINS` the unsmoothed controller (full speed
+        at once, entry-wise clip; docs/design.md section 2)
     """
 
     def __init__(

@@ -93,7 +93,7 @@ class ControllerGains:
     max_action: float | None = 0.9
 
 
-#: The controller of the datasets collected before 2026-12-16: full speed at once, entry-wise clip.
+#: The unsmoothed controller: full speed at once, entry-wise clip (what the smoothing avoids; docs/design.md section 2).
 UNSMOOTHED_GAINS = ControllerGains(max_accel=None, max_turn=None, max_action=None)
 
 

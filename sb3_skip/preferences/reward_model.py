@@ -10,17 +10,15 @@ target. The RL reward is the ensemble mean, shifted by ``reward_offset`` (below)
 trained with the cross-entropy to the teacher's label ``y`` (1: seg1 preferred, 0: seg0, 0.5: equal).
 
 Why the RL reward is shifted: both segments of a query have M transitions, so preferences fix r only
-up to a constant per step, and a constant is harmless while episodes end only at the time limit
-(SAC bootstraps through truncation). The kitchen episode also *terminates*, when the task is done,
-and then the constant decides whether finishing pays: with rewards above 0, an agent that has done
-all subtasks but the last earns more by never doing it. Measured on mk (the final reward model of
-the 300k run in ``benchmarks/results/learning/2026-12-16-k-mk-decoder-positions``, over its 1,711
-labelled segments): idle transitions after the microwave earned +0.43 on average (90th percentile
-+0.99) and the kettle's completion +0.97, after which the episode ends, so the kettle never paid.
-The default offset, -1, the upper bound of the members' tanh, makes every RL reward <= 0: reaching a
-terminal state is then worth at least as much as staying anywhere, which is what the teacher says of
-a completed task. For an env whose episodes terminate on failure (a fall), 0 or a positive offset
-is the right choice instead.
+up to a constant per step, and a constant is harmless while episodes end only at the time limit (SAC
+bootstraps through truncation). The kitchen episode also *terminates*, when the task is done, and
+then the constant decides whether finishing pays: with rewards above 0, an agent that has done all
+subtasks but the last earns more by never doing it: on mk, a reward model learned without the offset
+paid idle transitions after the microwave so well that the kettle's completion, which ends the
+episode, never paid (docs/design.md section 7 has the numbers). The default offset, -1, the upper
+bound of the members' tanh, makes every RL reward <= 0: reaching a terminal state is then worth at
+least as much as staying anywhere, which is what the teacher says of a completed task. For an env
+whose episodes terminate on failure (a fall), 0 or a positive offset is the right choice instead.
 """
 
 from __future__ import annotations

@@ -42,14 +42,13 @@ class ExtractionConfig:
     :param decoder: ``closed_loop`` or ``open_loop``
     :param decoder_state: what the closed-loop decoder sees of the state: ``positions`` (robot and
         object joint positions, without the velocities; see :mod:`sb3_skip.skills.model` for why)
-        or ``full`` (the whole observation, the default before 2026-12-16)
+        or ``full`` (the whole observation)
     :param posterior: the posterior network, ``mlp`` (on the flattened window, twice as wide and
-        faster to train; the default since 2026-12-17, see :mod:`sb3_skip.skills.model`) or ``lstm``
-        (SPiRL's, the default before); no effect with ``kind="flat"``, which has no posterior
+        faster to train; see :mod:`sb3_skip.skills.model`) or ``lstm`` (SPiRL's); no effect with
+        ``kind="flat"``, which has no posterior
     :param prior_components: the skill prior's mixture components: 1 is SPiRL's diagonal Gaussian,
-        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC takes either). 7, one per
-        kitchen subtask that can come first, is the default since 2026-12-18 (1 before); no effect
-        with ``kind="flat"``
+        K > 1 a mixture of K (see :mod:`sb3_skip.skills.model`; PriorSAC takes either). The default 7
+        is one per kitchen subtask that can come first; no effect with ``kind="flat"``
     :param prior_dataset: another dataset the skill prior learns from instead (``None``: the prior learns
         from ``dataset``). The skill model then trains without its prior term (the prior is fitted to the
         detached posterior, so the posterior and decoder come out the same, bit for bit), and a last phase

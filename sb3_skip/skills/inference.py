@@ -9,17 +9,12 @@ states, plus the KL to N(0, I) at the model's beta. It sees only what the poster
 (the window's states and actions), not the simulator. z is kept inside the skill env's action box
 (``bound``, the checkpoint's ``latent_scale``): a skill outside it is one no agent can choose.
 
-What it measured (docs/benchmarks.md, "The posterior network's gap"; the embedded default skills,
-fresh demonstrations at the data's action noise): 100 steps lower the windows' executed-action
-error by 7-44% (a third on most subtasks) and bring every subtask's one-skill end-effector error to a median of
-at most 0.85 cm and a 90th percentile of at most 1.88 cm, below the expert's own noise floor on four
-subtasks: the refined z also reproduces part of the demonstration's noise draw. That costs posterior
-replay, where the windows' skills run in turn from states that drift from the recorded ones (the
-hinge cabinet 65 of 100 with the network's means, 58 refined; a pull back toward the network's mean
-restores the replay and the error together). Training the posterior network further, the decoder
-and prior frozen, did not find the refined means. So this is a measuring tool, not a default: it says
-what the decoder can do when asked for one window, and the fidelity benchmark uses it only when
-asked (``--refine-steps``).
+Refined means reproduce one window better than the network's, below the expert's own noise floor
+on some subtasks (they fit part of the window's noise draw), but replay worse, because a replay's
+windows run from states that drift from the recorded ones; training the posterior network further,
+the decoder and prior frozen, does not find them (docs/benchmarks.md, "The posterior network's gap").
+So this is a measuring tool, not a default: it says what the decoder can do when asked for one
+window, and the fidelity benchmark uses it only when asked (``--refine-steps``).
 
 Nothing here changes the skills: the decoder, the prior and the skill box are the checkpoint's.
 """
@@ -50,8 +45,8 @@ def refined_posterior_means(
     :param model: a skill model with a closed-loop decoder
     :param states: normalised states (B, H (+ 1), obs) of the windows
     :param actions: actions (B, H, act) of the windows
-    :param steps: gradient steps (0: the network's means as they are, not clipped to ``bound``, so
-        that they are what the fidelity benchmark has always executed)
+    :param steps: gradient steps (0: the network's means as they are, not clipped to ``bound``: what
+        the fidelity benchmark executes without ``--refine-steps``)
     :param bound: per-dimension bound of |z| (the skill box) that refined means keep to; ``None``: unbounded
     :param lr: Adam's step size
     :param samples: 0: score z itself; n > 0: the error's mean over n draws of z + std_q * noise

@@ -15,14 +15,13 @@ The decoder is trained as it is executed. Execution squashes the decoder's outpu
 (:meth:`ClosedLoopDecoder.act`, :class:`~sb3_skip.skills.execution.SkillDecoder`), so the
 reconstruction term scores ``tanh(output)`` against the recorded action, a unit-variance Gaussian on
 the executed action. A loss on the raw output (SPiRL's) teaches the decoder to emit 0.98 for a
-saturated command, which executes as tanh(0.98) = 0.75: the scripted expert's gripper is always
-+-1 and 12-37% of its arm entries exceed 0.95, so such a skill never closes the gripper fully
-nor moves the arm as fast as the demonstration. A tanh-Gaussian likelihood (a Gaussian on
-atanh(a)) would score the same executed action, but it needs the recorded actions clipped off
-+-1, and its error grows without bound toward the clip (atanh(0.999) - atanh(0.98) = 1.5 for an
-executed difference of 0.02): saturated entries would dominate the loss for differences that
-execution cannot see. The squared error of the executed action weighs every entry by what it
-does in the env.
+saturated command, which executes as tanh(0.98) = 0.75: the scripted expert's gripper command is
+always +-1, so such a skill never closes the gripper fully, and it executes every large arm command
+short of the demonstration's. A tanh-Gaussian likelihood (a Gaussian on atanh(a)) would score the
+same executed action, but it needs the recorded actions clipped off +-1, and its error grows without
+bound toward the clip (atanh(0.999) - atanh(0.98) = 1.5 for an executed difference of 0.02):
+saturated entries would dominate the loss for differences that execution cannot see. The squared
+error of the executed action weighs every entry by what it does in the env.
 
 The kitchen's closed-loop decoder sees the joint positions only (``decoder_state``; D4RL's kitchen
 state, which SPiRL and SkiP decoded from, has no velocities either). FrankaKitchen-v1's observation
@@ -31,35 +30,26 @@ the next action almost exactly (the smoothed expert changes a command by at most
 decoder that sees it learns to continue the current motion and barely reads z. Trained on the
 recorded states that looks accurate; executed, the decoder's own motion is what it continues, and
 from the kitchen's rest state, where every subtask starts alike, it drifts into the motion of the
-common first subtasks (the copycat problem of behaviour cloning from history). Measured on the
-hinge cabinet's first skill: executed-action error 0.0046 on the recorded states, 0.16 executed.
+common first subtasks (the copycat problem of behaviour cloning from history; docs/design.md
+section 4 has the numbers).
 
-The posterior can be an MLP on the flattened window instead of SPiRL's LSTM. The window has a fixed
-length H, so nothing needs recurrence; and the LSTM's ten sequential steps are the slowest part of a
-training step on a CPU: with an MLP twice as wide a step takes about two thirds of the time
-(batch 128, one thread; ``benchmarks/bench_posterior_speed.py``). Only training runs the posterior;
-RL acts with the decoder and the prior. Measured on the kitchen (docs/benchmarks.md, "The MLP
-posterior"): the same decoder and prior sizes trained with it (extraction seed 0) meet every
-one-skill fidelity bound on 100 fresh demonstrations per subtask, where the LSTM's skills missed
-two, and replay 635 of 700 demonstrations (the LSTM's: 616); seed 1's replay of two subtasks
-collapsed. It is extraction's default since 2026-12-17.
+The posterior can be an MLP on the flattened window instead of SPiRL's LSTM (extraction's default).
+The window has a fixed length H, so nothing needs recurrence, and the LSTM's ten sequential steps are
+the slowest part of a training step on a CPU; only training runs the posterior (RL acts with the
+decoder and the prior), and the MLP's skills are at least as faithful (docs/design.md section 4).
 
 The prior can be a mixture of K diagonal Gaussians (``prior_components``; SPiRL's is one). Every
 kitchen episode starts from the same state, and the demonstrations go on from it to one of seven
-subtasks, so the posterior skills of their first windows form up to seven tight groups. One
-Gaussian fitted by KL(q || p) (mode-covering) centres between the groups, and a draw from it lies
-inside none of them: a blended skill that does no subtask. Measured on the default skills of
-2026-12-17 (``benchmarks/prior_modes.py``, task k, 200 episodes): the prior's own skills did the
-kettle in 6; the same episodes started with the first skill of a random demonstration that began
-with the kettle did it in 190, and with that of a random demonstration of any first subtask (what a
-mixture with one component per group would draw) in 57. The same holds wherever several
-subtasks may come next. A mixture is fitted by maximum likelihood of the detached posterior's
-draws (its KL has no closed form; the one-draw estimate's gradient is the cross-entropy's). Its
-parameters come from a fork of the RNG, after the one-Gaussian prior's draws, and nothing of the
-prior reaches the posterior or the decoder, so an extraction of the same seed trains the same
-posterior and decoder bit for bit: the mixture changes the prior alone. Seven components (one
-per subtask that can come first) are extraction's default since 2026-12-18; the model's own
-default stays one, which is what checkpoints made before hold.
+subtasks, so the posterior skills of their first windows form up to seven tight groups. One Gaussian
+fitted by KL(q || p) (mode-covering) centres between the groups, and a draw from it lies inside none
+of them: a blended skill that does no subtask (docs/design.md section 4 has the numbers). The same
+holds wherever several subtasks may come next. A mixture is fitted by maximum likelihood of the
+detached posterior's draws (its KL has no closed form; the one-draw estimate's gradient is the
+cross-entropy's). Its parameters come from a fork of the RNG, after the one-Gaussian prior's draws,
+and nothing of the prior reaches the posterior or the decoder, so an extraction of the same seed
+trains the same posterior and decoder bit for bit: the mixture changes the prior alone. Extraction's
+default is seven components, one per subtask that can come first; the model's own default is one,
+which is what a checkpoint without the setting holds.
 
 The hidden layers use LayerNorm where SPiRL uses BatchNorm: batch statistics would mix the
 noisy windows into the normalisation of the structured ones, so a window of weight 0 would still
@@ -96,9 +86,9 @@ class SkillModelConfig:
     :param decoder_state: indices of the state entries the closed-loop decoder sees (``None``: all);
         the kitchen's default skills decode from joint positions only (module docstring: why)
     :param posterior: ``"lstm"`` (SPiRL's) or ``"mlp"``, an MLP of width ``2 * hidden`` on the
-        flattened window (module docstring: why). The default here is ``"lstm"`` because checkpoints
-        written before the setting existed (2026-12-17) have no such entry and hold an LSTM;
-        extraction's own default (:class:`~sb3_skip.skills.config.ExtractionConfig`) is ``"mlp"``.
+        flattened window (module docstring: why). The default here is ``"lstm"`` because a checkpoint
+        without this entry holds an LSTM; extraction's own default
+        (:class:`~sb3_skip.skills.config.ExtractionConfig`) is ``"mlp"``.
     :param prior_components: 1 (SPiRL's diagonal Gaussian prior) or K > 1, a mixture of K diagonal
         Gaussians (:class:`MixturePrior`; module docstring: why)
     """
