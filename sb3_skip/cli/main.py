@@ -1,9 +1,18 @@
 """``sb3-skip``: command line of the SkiP pipeline.
 
+- ``collect``: record the offline dataset (scripted experts and random actions; a local Minari dataset);
+- ``extract``: extract skills from it with trajectory feedback (SkiP's phase 1), into one checkpoint;
+- ``refit-prior``: refit a checkpoint's skill prior on another dataset, its skills kept;
+- ``train``: train an agent through RL Zoo (SkiP's prior-regularised SAC in skill space, or a baseline;
+  on the true reward, or on one learned from a teacher's preferences or sparse labels);
+- ``evaluate``: run a saved agent, print its success table, optionally write a video;
+- ``label``: the labelling web app, where people answer what trainers ask;
+- ``quickstart``: SkiP end to end on the microwave task with the embedded skills;
+- ``benchmark``: the paper's grid of methods x tasks x seeds, resumable, with its report.
+
 Each subcommand is one ``_add_<name>(subparsers)`` function that declares its arguments and sets
-``func``, the function that runs it; add later phases (extract, train, evaluate, label, benchmark)
-the same way and list them in :data:`COMMANDS`. Library imports happen inside the run functions,
-so ``--help`` stays fast and one phase's dependencies do not load for another.
+``func``, the function that runs it; :data:`COMMANDS` lists them. Library imports happen inside the
+run functions, so ``--help`` stays fast and one phase's dependencies do not load for another.
 """
 
 from __future__ import annotations
