@@ -48,3 +48,37 @@ def test_the_algorithm_of_a_saved_model_is_inferred_or_a_wrong_one_is_named(tmp_
     assert isinstance(load_agent(tmp_path / "agent.zip"), TQC)
     with pytest.raises(ValueError, match="not saved by --algo sac .*--algo tqc"):
         load_agent(tmp_path / "agent.zip", "sac")
+
+
+def _zoo_run_on_a_subtask_list(folder, subtasks):
+    """A saved agent laid out as RL Zoo saves a KitchenTask-v0 run, with its env kwargs in args.yml."""
+    import yaml
+
+    run = folder / "sac" / "KitchenTask-v0_1"
+    (run / "KitchenTask-v0").mkdir(parents=True)
+    env = SkillEnv(make_kitchen_task(list(subtasks)))
+    PriorSAC("PriorSACPolicy", env, seed=0, buffer_size=100, policy_kwargs=dict(net_arch=[32, 32])).save(
+        run / "KitchenTask-v0.zip"
+    )
+    (run / "KitchenTask-v0" / "args.yml").write_text(yaml.dump({"algo": "sac", "env_kwargs": {"subtasks": list(subtasks)}}))
+    config = {"env_wrapper": [{"sb3_skip.wrappers.skill_env.SkillEnv": {"skills": None}}]}
+    (run / "KitchenTask-v0" / "config.yml").write_text(yaml.dump(config))
+    return run / "KitchenTask-v0.zip"
+
+
+@pytest.mark.slow
+def test_evaluate_scores_the_subtask_list_the_run_trained_on(tmp_path, capsys):
+    from sb3_skip.cli.main import main
+
+    model = _zoo_run_on_a_subtask_list(tmp_path, ["light switch"])
+    argv = ["evaluate", "--model", str(model), "--env", "KitchenTask-v0", "--episodes", "1"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "on the subtasks, in order: light switch" in out and "| light switch | 1 |" in out
+    assert "microwave" not in out  # KitchenTask-v0's own default list
+    # --env-kwargs overrides the run's, and a malformed item is refused by name.
+    assert main([*argv, "--env-kwargs", "subtasks:['kettle','bottom burner']"]) == 0
+    assert "| kettle > bottom burner | 1 |" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main([*argv, "--env-kwargs", "subtasks=kettle"])
+    assert "takes KEY:VALUE items" in capsys.readouterr().err

@@ -227,3 +227,72 @@ def test_quickstart_runs_skip_end_to_end_and_prints_labels_and_the_success_table
     assert "\n| m | 2 |" in summary
     config = (tmp_path / "logs" / "sac" / "KitchenMicrowave-v0_1" / "KitchenMicrowave-v0" / "config.yml").read_text()
     assert "PreferenceRewardWrapper" in config and "learning_starts" in config
+
+
+def test_a_learned_reward_on_a_subtask_list_scores_that_list(tmp_path):
+    from sb3_skip.zoo.train import resolve_config, task_subtasks, zoo_env_kwargs
+
+    kwargs = zoo_env_kwargs(["-n", "10", "--env-kwargs", "subtasks:['light switch']", "--seed", "0"])
+    assert kwargs == {"subtasks": ["light switch"]}
+    assert task_subtasks("KitchenTask-v0", kwargs) == ["light switch"]
+    assert task_subtasks("KitchenTask-v0", {}) == ["microwave"]  # the generic env's own default
+    assert task_subtasks("KitchenKettle-v0", {}) == ["kettle"]
+    assert task_subtasks("CartPole-v1", kwargs) is None
+    for reward in ("preferences", "sparse"):
+        options = {"state_dir": tmp_path / reward}
+        conf = resolve_config("sac", "KitchenTask-v0", None, tmp_path, options, reward=reward, env_kwargs=kwargs)
+        text = conf.read_text()
+        assert "- light switch" in text and "microwave" not in text
+        assert "task: 'KitchenTask-v0: light switch'" in text
+    with pytest.raises(ValueError, match="Unknown kitchen subtask"):
+        resolve_config("sac", "KitchenTask-v0", None, tmp_path, {"state_dir": tmp_path}, env_kwargs={"subtasks": ["sink"]})
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_sb3_skip_train_learns_from_preferences_on_a_subtask_list(tmp_path):
+    from sb3_skip.preferences import PreferenceStore
+    from sb3_skip.preferences.teachers import make_teacher
+
+    command = [
+        sys.executable,
+        "-m",
+        "sb3_skip.cli.main",
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "KitchenTask-v0",
+        "--env-kwargs",
+        "subtasks:['light switch']",
+        "max_episode_steps:100",  # episodes of 10 skills: 3 in the pool by the first session
+        "--reward",
+        "preferences",
+        "--label-budget",
+        "6",
+        "--query-batch",
+        "6",
+        "-n",
+        "40",
+        "-f",
+        str(tmp_path),
+        "--seed",
+        "0",
+        "--eval-freq",
+        "1000",
+        "-params",
+        "learning_starts:30",
+        "buffer_size:500",
+        "batch_size:16",
+    ]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "6 new labels, 6 in all" in result.stdout
+    store = PreferenceStore(tmp_path / "preferences" / "sac_KitchenTask-v0_seed0" / "preferences.db")
+    assert [run["task"] for run in store.progress()] == ["KitchenTask-v0: light switch"]
+    # Every answer is the scripted teacher's for the light switch.
+    teacher = make_teacher("scripted", ["light switch"])
+    answered = store.answered_queries()
+    assert len(answered) == 6
+    assert [q.label for q in answered] == [teacher.answer(q.seg0, q.seg1) for q in answered]

@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sb3_skip import __version__  # noqa: E402
-from sb3_skip.common.arguments import noise_std  # noqa: E402
+from sb3_skip.common.arguments import KeyValueDict, noise_std  # noqa: E402
 
 #: Library errors caused by the user's input: printed as ``error: ...`` with exit code 2.
 USER_ERRORS = (ValueError, FileExistsError, FileNotFoundError)
@@ -499,6 +499,15 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
         "--algo", default=None, help="zoo algorithm name it was trained with (default: read from the zoo run folder or the zip)"
     )
     parser.add_argument("--skills", default=None, help="skill checkpoint; default: the one in the run's config.yml")
+    parser.add_argument(
+        "--env-kwargs",
+        type=str,
+        nargs="+",
+        action=KeyValueDict,
+        default=None,
+        help="the env's keyword arguments as RL Zoo takes them (e.g. \"subtasks:['light switch']\"); "
+        "default: the ones the run trained with (its args.yml)",
+    )
     parser.add_argument("--episodes", type=_positive_int, default=50)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--deterministic", action="store_true", help="use the policy's mean action")
@@ -507,15 +516,28 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from sb3_skip.zoo.evaluation import evaluate, load_agent, make_eval_env, skills_from_run, task_code, write_video
+    from sb3_skip.zoo.evaluation import (
+        env_kwargs_from_run,
+        evaluate,
+        load_agent,
+        make_eval_env,
+        scored_subtasks,
+        skills_from_run,
+        task_name,
+        write_video,
+    )
 
     model = load_agent(args.model, args.algo)
     skill_space, skills = skills_from_run(args.model)
-    env, _ = make_eval_env(args.env, skill_space, args.skills or skills)
+    # The task is the run's own (a KitchenTask-v0 with its subtask list) unless --env-kwargs says otherwise.
+    env_kwargs = env_kwargs_from_run(args.model) if args.env_kwargs is None else args.env_kwargs
+    env, _ = make_eval_env(args.env, skill_space, args.skills or skills, env_kwargs=env_kwargs)
+    subtasks = scored_subtasks(env)
+    print(f"scoring {args.env} on the subtasks, in order: {', '.join(subtasks)}")
     result = evaluate(model, env, args.episodes, seed=args.seed, deterministic=args.deterministic)
-    print(result.table(task_code(args.env)))
+    print(result.table(task_name(args.env, subtasks)))
     if args.video:
-        env, recorder = make_eval_env(args.env, skill_space, args.skills or skills, render=True)
+        env, recorder = make_eval_env(args.env, skill_space, args.skills or skills, render=True, env_kwargs=env_kwargs)
         evaluate(model, env, 1, seed=args.seed, deterministic=args.deterministic)
         env.close()  # free the EGL context now, not during interpreter shutdown
         print(f"wrote {write_video(recorder.frames, args.video)} ({len(recorder.frames)} frames)")

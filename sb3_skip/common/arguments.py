@@ -35,3 +35,25 @@ def subtask_pair(text: str) -> tuple[str, str]:
     if len(pair) != 2 or not set(pair) <= set(SUBTASKS) or pair[0] == pair[1]:
         raise argparse.ArgumentTypeError(f"takes FIRST,SECOND, two different subtasks of {list(SUBTASKS)}; got {text!r}")
     return pair
+
+
+class KeyValueDict(argparse.Action):
+    """argparse action of RL Zoo's ``--env-kwargs KEY:VALUE ...``: a dict of Python literals.
+
+    The zoo evaluates each value as Python; here only literals are taken (numbers, strings, lists,
+    dicts, True / None), which is what a kitchen env's keyword arguments are.
+    """
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import ast
+
+        result = {}
+        for item in values:
+            key, sep, value = item.partition(":")
+            if not sep or not key:
+                parser.error(f"{option_string} takes KEY:VALUE items, e.g. \"subtasks:['kettle']\"; got {item!r}")
+            try:
+                result[key] = ast.literal_eval(value)
+            except (ValueError, SyntaxError):
+                parser.error(f"{option_string} {key}: {value!r} is not a Python literal (quote strings: \"{key}:'text'\")")
+        setattr(namespace, self.dest, result)

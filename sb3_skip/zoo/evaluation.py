@@ -76,18 +76,30 @@ def infer_algo(path: str | os.PathLike, default: str | None = "sac") -> str | No
     return _POLICY_MODULE_ALGOS.get(module, default)
 
 
+def _run_files(model_path: str | os.PathLike, name: str) -> list[Path]:
+    """A zoo run's saved ``config.yml`` or ``args.yml`` beside a model zip (``<run>/<env id>/NAME``), first match first."""
+    model_path = Path(model_path)
+    return [path for path in (model_path.parent / model_path.stem / name, *model_path.parent.glob(f"*/{name}")) if path.is_file()]
+
+
+def env_kwargs_from_run(model_path: str | os.PathLike) -> dict[str, Any]:
+    """The ``--env-kwargs`` a zoo run trained with (its saved ``args.yml``; {} when there is none)."""
+    for path in _run_files(model_path, "args.yml"):
+        with open(path) as f:
+            return dict(dict(yaml.load(f, Loader=yaml.UnsafeLoader)).get("env_kwargs") or {})
+    return {}
+
+
 def skills_from_run(model_path: str | os.PathLike) -> tuple[bool, str | None]:
     """Whether a zoo run acted in skill space, and with which skills, from its saved config.yml."""
-    model_path = Path(model_path)
-    for config in (model_path.parent / model_path.stem / "config.yml", *model_path.parent.glob("*/config.yml")):
-        if config.is_file():
-            with open(config) as f:
-                items = dict(yaml.load(f, Loader=yaml.UnsafeLoader))
-            for wrapper in items.get("env_wrapper") or []:
-                for name, kwargs in wrapper.items():
-                    if name.endswith("SkillEnv"):
-                        return True, (kwargs or {}).get("skills")
-            return False, None
+    for config in _run_files(model_path, "config.yml"):
+        with open(config) as f:
+            items = dict(yaml.load(f, Loader=yaml.UnsafeLoader))
+        for wrapper in items.get("env_wrapper") or []:
+            for name, kwargs in wrapper.items():
+                if name.endswith("SkillEnv"):
+                    return True, (kwargs or {}).get("skills")
+        return False, None
     return True, None
 
 
@@ -152,10 +164,19 @@ class EvaluationResult:
 
 
 def make_eval_env(
-    env_id: str, skill_space: bool, skills: str | None, render: bool = False
+    env_id: str, skill_space: bool, skills: str | None, render: bool = False, env_kwargs: dict[str, Any] | None = None
 ) -> tuple[gym.Env, FrameRecorder | None]:
-    """The task env as the agent saw it (inside a skill env when it acted in skill space)."""
-    kwargs = {"render_mode": "rgb_array", "width": VIDEO_SIZE, "height": VIDEO_SIZE} if render else {}
+    """The task env as the agent saw it (inside a skill env when it acted in skill space).
+
+    :param env_id: the kitchen task id
+    :param skill_space: wrap it in the skill env
+    :param skills: the skill checkpoint of the skill env (None: the embedded default)
+    :param render: record a frame after every atomic step (the returned recorder)
+    :param env_kwargs: the env's keyword arguments, e.g. a ``KitchenTask-v0``'s ``subtasks``
+    """
+    kwargs = dict(env_kwargs or {})
+    if render:
+        kwargs.update(render_mode="rgb_array", width=VIDEO_SIZE, height=VIDEO_SIZE)
     env = gym.make(env_id, **kwargs)
     recorder = None
     if render:
@@ -195,3 +216,16 @@ def write_video(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 12
 def task_code(env_id: str) -> str:
     """The paper's short name of a registered task id (or the id itself)."""
     return next((task.code for task in TASKS.values() if task.env_id == env_id), env_id)
+
+
+def scored_subtasks(env: gym.Env) -> tuple[str, ...]:
+    """The ordered subtasks a (wrapped) kitchen task env scores."""
+    return tuple(env.get_wrapper_attr("subtasks"))
+
+
+def task_name(env_id: str, subtasks: tuple[str, ...]) -> str:
+    """The task's short name when the subtasks are a registered task's, else the subtask list."""
+    registered = next((task for task in TASKS.values() if task.env_id == env_id), None)
+    if registered is not None and tuple(registered.subtasks) == tuple(subtasks):
+        return registered.code
+    return " > ".join(subtasks)

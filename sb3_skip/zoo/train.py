@@ -27,8 +27,10 @@ classifier, the same relabelling and no-leak guarantees).
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import importlib
+import inspect
 import os
 import sys
 from collections.abc import Iterator, Sequence
@@ -153,8 +155,47 @@ def _learned_reward_settings(configs: dict[str, Any], block: str, entry: dict[st
     return {**base, **overrides}
 
 
+def zoo_env_kwargs(zoo_args: Sequence[str]) -> dict[str, Any]:
+    """The ``--env-kwargs`` among RL Zoo's arguments, parsed as the zoo parses them (``key:value``)."""
+    from rl_zoo3.utils import StoreDict
+
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--env-kwargs", type=str, nargs="+", action=StoreDict, default={})
+    try:
+        known, _ = parser.parse_known_args(list(zoo_args))
+    except Exception as error:  # eval() of a value: any error is the user's expression
+        raise ValueError(
+            f"Could not read --env-kwargs: {error}. Write each as key:value, e.g. \"subtasks:['kettle']\"."
+        ) from error
+    return dict(known.env_kwargs or {})
+
+
+def task_subtasks(env_id: str, env_kwargs: dict[str, Any] | None = None) -> list[str] | None:
+    """The ordered subtasks a kitchen env id scores: ``env_kwargs["subtasks"]`` if given, else the task's.
+
+    :param env_id: a registered kitchen task id or the generic ``KitchenTask-v0``
+    :param env_kwargs: the env's keyword arguments (``--env-kwargs``)
+    :return: the subtask names, or None for an env id that is not a kitchen task
+    """
+    from sb3_skip.envs.kitchen import KitchenTaskEnv, validate_subtasks
+
+    registered = next((list(t.subtasks) for t in TASKS.values() if t.env_id == env_id), None)
+    if registered is None and env_id != GENERIC_ENV_ID:
+        return None
+    given = (env_kwargs or {}).get("subtasks")
+    if given is None:
+        default = inspect.signature(KitchenTaskEnv).parameters["subtasks"].default
+        return registered if registered is not None else list(default)
+    return list(validate_subtasks(given))
+
+
 def add_preferences(
-    entry: dict[str, Any], algo: str, env_id: str, options: dict[str, Any], reward: str = "preferences"
+    entry: dict[str, Any],
+    algo: str,
+    env_id: str,
+    options: dict[str, Any],
+    reward: str = "preferences",
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Add a learned reward's env wrapper and callback to a resolved zoo entry (in place).
 
@@ -165,9 +206,9 @@ def add_preferences(
         teacher's noise settings, e.g. ``{"eps_mistake": 0.3}``) and any key of the reward's block of
         ``preferences.yml`` (``label_budget``, ``query_batch``, ``session_every``, ...); None values keep the file's
     :param reward: a key of :data:`LEARNED_REWARDS`: ``preferences`` or ``sparse``
+    :param env_kwargs: the env's ``--env-kwargs``; their ``subtasks`` are the ones the teacher scores
     :return: the callback's keyword arguments
     """
-    from sb3_skip.envs.kitchen import TASKS
 
     kind = LEARNED_REWARDS[reward]
     if algo not in OFF_POLICY:
@@ -185,9 +226,12 @@ def add_preferences(
         raise ValueError(f"Unknown {kind.name} settings {unknown}; preferences.yml ({kind.block}) has {sorted(settings)}.")
     settings.update({k: v for k, v in options.items() if v is not None})
     reward_model_path = str(state_dir / "reward_model.pt")
-    subtasks = next((list(t.subtasks) for t in TASKS.values() if t.env_id == env_id), None)
+    subtasks = task_subtasks(env_id, env_kwargs)
     if subtasks is None:
-        raise ValueError(f"--reward {reward} needs a kitchen task env, got {env_id}.")
+        raise ValueError(
+            f"--reward {reward} needs a kitchen task env (a registered task id, or {GENERIC_ENV_ID} with "
+            f'--env-kwargs "subtasks:[...]"), got {env_id}.'
+        )
     wrapper = {"reward_model_path": reward_model_path, **{new: settings[old] for old, new in _WRAPPER_KEYS.items()}}
     if reward == "sparse":
         wrapper["n_subtasks"] = len(subtasks)
@@ -201,7 +245,7 @@ def add_preferences(
         "state_dir": str(state_dir),
         "reward_model_path": reward_model_path,
         "subtasks": subtasks,
-        "task": env_id,
+        "task": env_id if env_id != GENERIC_ENV_ID else f"{env_id}: {', '.join(subtasks)}",
     }
     entry["callback"] = [*_items(entry.get("callback")), {kind.callback: callback}]
     # A bad setting (e.g. a teacher the sparse reward has not) fails now, not after the envs started.
@@ -262,6 +306,7 @@ def resolve_config(
     preferences: dict[str, Any] | None = None,
     bc: dict[str, Any] | None = None,
     reward: str = "preferences",
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Path:
     """Write the packaged hyperparameters of one algorithm and env, with the skills filled in.
 
@@ -274,6 +319,7 @@ def resolve_config(
         None trains on the env's true reward
     :param bc: behaviour-cloning pre-training options (see :func:`add_behaviour_cloning`)
     :param reward: with ``preferences`` options, which learned reward: ``preferences`` or ``sparse``
+    :param env_kwargs: the env's ``--env-kwargs`` (a learned reward's teacher scores their ``subtasks``)
     :return: the file to pass as ``--conf-file``
     """
     source = CONFIG_DIR / f"{algo}.yml"
@@ -305,7 +351,7 @@ def resolve_config(
         entry["skills"] = skills
     add_behaviour_cloning(entry, algo, bc or {}, preferences is not None)
     if preferences is not None:
-        add_preferences(entry, algo, env_id, preferences, reward)
+        add_preferences(entry, algo, env_id, preferences, reward, env_kwargs)
     out = Path(folder) / ".sb3_skip" / f"{algo}_{env_id}.yml"
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w") as f:
@@ -370,7 +416,7 @@ def train(
             options["seed"] = seed
     elif preferences:
         raise ValueError("Preference options apply only with --reward preferences or sparse.")
-    conf = resolve_config(algo, env_id, skills, folder, options, bc, reward=reward)
+    conf = resolve_config(algo, env_id, skills, folder, options, bc, reward=reward, env_kwargs=zoo_env_kwargs(zoo_args))
     argv = ["rl_zoo3.train", "--algo", algo, "--env", env_id, "--gym-packages", "sb3_skip", "--conf-file", str(conf), *zoo_args]
     saved = sys.argv
     sys.argv = argv
