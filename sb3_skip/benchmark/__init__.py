@@ -3,7 +3,8 @@
 Wang et al., "Skill Preferences" (SkiP), CoRL 2021, section 5. See :mod:`sb3_skip.benchmark.grid`
 for the methods and profiles, :mod:`~sb3_skip.benchmark.store` for resuming,
 :mod:`~sb3_skip.benchmark.runner` for the process pool / Ray, :mod:`~sb3_skip.benchmark.report`
-for the figure, the tables and ``docs/results.md``.
+for the figure, the tables and ``docs/results.md``. :mod:`~sb3_skip.benchmark.fidelity` is no part of
+the grid: it measures a skill checkpoint's fidelity for the skill-fidelity benchmark.
 """
 
 from __future__ import annotations

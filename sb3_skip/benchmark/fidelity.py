@@ -1,6 +1,7 @@
-"""Skill fidelity: do the extracted skills do what the demonstrations did?
+"""The skill-fidelity benchmark's measurements: do the extracted skills do what the demonstrations did?
 
-Three measurements of a skill checkpoint, each on the thing itself rather than on a loss:
+Measurements of a skill checkpoint, each on the thing itself rather than on a loss (the benchmark
+scripts and the tests use them; nothing in extraction or training does):
 
 - **posterior replay**: a fresh scripted demonstration of one subtask is cut into H-step windows;
   from the demonstration's start state the closed-loop decoder executes each window's posterior

@@ -1,9 +1,10 @@
 """The skill checkpoints a grid needs: found in a folder, or extracted there from the dataset.
 
-``skills-skip.pt`` falls back to the embedded default when no dataset is given (``sb3-skip
-extract`` on the default collected dataset with the defaults of 2026-12-16, see its note in
-``sb3_skip/assets``); the others are made with ``sb3-skip extract`` once and
-reused by every later run and invocation (extraction resumes itself if interrupted).
+``skills-skip.pt`` falls back to the embedded default when no dataset is given (SkiP-weighted skills
+extracted from the default collected dataset with the extraction defaults, their prior refitted on
+chained-order demonstrations; ``sb3_skip/assets/skills-skip-default.md`` has the commands). Given a
+dataset, it is extracted from that dataset alone, like the others: each is made with ``sb3-skip
+extract`` once and reused by every later run and invocation (extraction resumes itself if interrupted).
 """
 
 from __future__ import annotations

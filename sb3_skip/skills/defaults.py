@@ -6,7 +6,8 @@ from pathlib import Path
 
 #: Folder of the packaged skill checkpoint and the note of the command that made it.
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
-#: The embedded default: SkiP weighting on the default collected dataset.
+#: The embedded default: SkiP weighting on the default collected dataset, the prior refitted on
+#: chained-order demonstrations (``skills-skip-default.md`` beside it: how it was made).
 DEFAULT_SKILLS = ASSETS / "skills-skip-default.pt"
 
 
