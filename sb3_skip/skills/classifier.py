@@ -9,7 +9,7 @@ the whole-window classifier also learns which *states* the labelled random traje
 on the unlabelled ones it then scores 1-2% of random windows above 0.5 (mostly early ones, still near
 the expert state they started from), and such a window costs the skill model many times an expert
 window's reconstruction error. The actions alone (random uniform against smooth) separate the
-classes without that shortcut (``benchmarks/bench_classifier.py``; docs/benchmarks.md).
+classes without that shortcut (``benchmarks/bench_classifier.py``; docs/notebook.md, "Trajectory classifier").
 """
 
 from __future__ import annotations

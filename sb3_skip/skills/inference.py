@@ -12,7 +12,7 @@ states, plus the KL to N(0, I) at the model's beta. It sees only what the poster
 Refined means reproduce one window better than the network's, below the expert's own noise floor
 on some subtasks (they fit part of the window's noise draw), but replay worse, because a replay's
 windows run from states that drift from the recorded ones; training the posterior network further,
-the decoder and prior frozen, does not find them (docs/benchmarks.md, "The posterior network's gap").
+the decoder and prior frozen, does not find them (docs/notebook.md, "The posterior network's gap").
 So this is a measuring tool, not a default: it says what the decoder can do when asked for one
 window, and the fidelity benchmark uses it only when asked (``--refine-steps``).
 

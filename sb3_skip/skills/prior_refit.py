@@ -6,7 +6,7 @@ data the skills are learned from and the data the prior learns *which skill come
 the same. They pull apart on the kitchen: a uniform order of subtasks in the demonstrations gives precise
 skills from every context, but a prior that never goes from the microwave to the kettle (what tasks mk and
 mkb need); an order that chains the evaluation tasks' transitions gives that prior but less precise skills
-for subtasks it seldom approaches from elsewhere (docs/benchmarks.md, "A prior refitted on chained-order
+for subtasks it seldom approaches from elsewhere (docs/notebook.md, "A prior refitted on chained-order
 data"). Refitting keeps the first's skills and learns the second's prior.
 
 What is kept: posterior, decoder, normaliser, skill box (``latent_scale``), classifier, tensor for tensor
