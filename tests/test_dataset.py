@@ -276,3 +276,18 @@ def test_extra_metadata_may_not_replace_recorded_keys(tmp_path, records):
     with pytest.raises(ValueError, match="JSON"):
         write_dataset(records, tmp_path / "tiny-v0", extra_metadata={"when": object()})
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("damage", ["truncated", "overwritten"])
+def test_a_damaged_data_file_is_named_with_what_to_do(tmp_path, records, damage):
+    out = write_dataset(records, tmp_path / "tiny-v0")
+    data_file = out / "data" / "main_data.hdf5"
+    size = data_file.stat().st_size
+    if damage == "truncated":  # a copy cut short
+        os.truncate(data_file, size // 2)
+    else:  # the episodes' bytes replaced, the header kept
+        with open(data_file, "r+b") as f:
+            f.seek(4096)
+            f.write(np.random.default_rng(0).bytes(size - 4096))
+    with pytest.raises(ValueError, match=r"main_data\.hdf5 is damaged .*sb3-skip collect --out"):
+        load_offline_dataset(out)

@@ -441,9 +441,25 @@ def open_minari_dataset(path_or_id: str | os.PathLike) -> minari.MinariDataset:
     :param path_or_id: a dataset folder or a Minari dataset id
     :raises ValueError: when the spaces are not the kitchen's 59-dim observation / 9-dim action
     """
-    dataset = minari.MinariDataset(resolve_dataset_path(path_or_id))
+    data_folder = resolve_dataset_path(path_or_id)
+    with _damaged_file_is_named(data_folder):
+        dataset = minari.MinariDataset(data_folder)
     _kitchen_observation_key(dataset)
     return dataset
+
+
+@contextlib.contextmanager
+def _damaged_file_is_named(data_folder: Path) -> Iterator[None]:
+    """Turn h5py's error on a truncated or corrupted data file into one that names it and says what to do."""
+    try:
+        yield
+    except (OSError, KeyError) as error:
+        files = sorted(p.name for p in data_folder.glob("*.hdf5")) or ["main_data.hdf5"]
+        raise ValueError(
+            f"The dataset at {data_folder} cannot be read: {', '.join(files)} is damaged (truncated or corrupted; "
+            f"h5py: {error}). Restore it from a copy, or write it again with `sb3-skip collect --out "
+            f"{data_folder.parent} --overwrite` (collection is reproducible from its seed)."
+        ) from error
 
 
 def _kitchen_observation_key(dataset: minari.MinariDataset) -> str | None:
@@ -540,14 +556,15 @@ def _read_episodes(dataset: minari.MinariDataset) -> list[OfflineEpisode]:
             f"Dataset {dataset.id!r} has sb3_skip format {file_format}, newer than this sb3_skip reads "
             f"({FORMAT_VERSION}); upgrade sb3_skip."
         )
-    seeds = [m.get("seed") for m in dataset.storage.get_episode_metadata(dataset.episode_indices)]
     episodes = []
-    for episode, seed in zip(dataset.iterate_episodes(), seeds):
-        episode_id = f"{dataset.id}:{episode.id}"
-        if file_format is not None:
-            episodes.append(_episode_from_sb3_skip(episode, episode_id, metadata))
-        else:
-            episodes.append(_episode_from_foreign(episode, episode_id, key, seed))
+    with _damaged_file_is_named(Path(dataset.storage.data_path)):
+        seeds = [m.get("seed") for m in dataset.storage.get_episode_metadata(dataset.episode_indices)]
+        for episode, seed in zip(dataset.iterate_episodes(), seeds):
+            episode_id = f"{dataset.id}:{episode.id}"
+            if file_format is not None:
+                episodes.append(_episode_from_sb3_skip(episode, episode_id, metadata))
+            else:
+                episodes.append(_episode_from_foreign(episode, episode_id, key, seed))
     return episodes
 
 
