@@ -326,3 +326,49 @@ def test_the_cli_exports_and_checks_its_arguments(env, tmp_path, capsys):
     assert "No label store" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["label", "--store", str(path), "--port", "0"])
+
+
+def test_a_chunked_body_is_refused_once_it_passes_the_limit_without_reading_the_rest(env):
+    # No Content-Length: 8 MB offered in 1 KB chunks. The app must stop reading after the limit.
+    import asyncio
+
+    from sb3_skip.labelling.app import MAX_BODY_BYTES
+
+    client, db = env
+    chunk, offered, pulled, sent = b"x" * 1024, 8 * 1024, [], []
+
+    async def receive():
+        pulled.append(len(chunk))
+        return {"type": "http.request", "body": chunk, "more_body": len(pulled) < offered}
+
+    async def send(message):
+        sent.append(message)
+
+    headers = [(b"host", b"127.0.0.1"), (b"content-type", b"application/json"), (b"transfer-encoding", b"chunked")]
+    headers.append((TOKEN_HEADER.lower().encode(), client.app.state.token.encode()))
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "POST",
+        "scheme": "http",
+        "path": "/api/preferences/2/answer",
+        "raw_path": b"/api/preferences/2/answer",
+        "query_string": b"",
+        "root_path": "",
+        "headers": headers,
+        "client": ("127.0.0.1", 5000),
+        "server": ("127.0.0.1", 8000),
+    }
+    asyncio.run(client.app(scope, receive, send))
+    assert sent[0]["type"] == "http.response.start" and sent[0]["status"] == 413
+    assert sum(pulled) <= MAX_BODY_BYTES + len(chunk)  # 5 of the 8,192 chunks
+    assert PreferenceStore(db).counts()["answered"] == 0
+    # A chunked body within the limit still reaches the endpoint whole.
+    response = client.post(
+        "/api/preferences/2/answer",
+        content=iter([b'{"answer": "le', b'ft", "annotator": "ann"}']),
+        headers={**AUTH, "Content-Type": "application/json"},
+    )
+    assert response.status_code == 200, response.text
+    assert PreferenceStore(db).counts()["answered"] == 1

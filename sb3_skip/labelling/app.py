@@ -67,6 +67,49 @@ MAX_ID = 2**62
 MAX_BODY_BYTES = 4096
 #: The front end's files: name -> media type (nothing else is served from the package).
 STATIC_FILES = {"app.js": "text/javascript; charset=utf-8", "app.css": "text/css; charset=utf-8"}
+
+
+class BodyLimit:
+    """ASGI middleware that reads at most ``max_bytes`` of a request body, whatever its transfer encoding.
+
+    A ``Content-Length`` over the limit is refused before reading, but a chunked body has none: its
+    chunks are read here until the limit is passed, then the request is refused (413) without
+    reading the rest. A body within the limit is handed on to the app unchanged.
+
+    :param app: the ASGI app
+    :param max_bytes: the largest body accepted
+    """
+
+    def __init__(self, app: Any, max_bytes: int):
+        self.app, self.max_bytes = app, max_bytes
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or scope["method"] not in ("POST", "PUT", "PATCH"):
+            await self.app(scope, receive, send)
+            return
+        body, more = b"", True
+        while more:
+            message = await receive()
+            if message["type"] != "http.request":  # the client went away
+                return
+            body += message.get("body", b"")
+            if len(body) > self.max_bytes:
+                refusal = JSONResponse({"detail": f"Request bodies are limited to {self.max_bytes} bytes."}, status_code=413)
+                await refusal(scope, receive, send)
+                return
+            more = message.get("more_body", False)
+        replayed = False
+
+        async def replay() -> dict[str, Any]:
+            nonlocal replayed
+            if replayed:
+                return await receive()
+            replayed = True
+            return {"type": "http.request", "body": body, "more_body": False}
+
+        await self.app(scope, replay, send)
+
+
 _SECURITY_HEADERS = {
     "X-Content-Type-Options": "nosniff",
     "X-Frame-Options": "DENY",
@@ -140,6 +183,8 @@ def create_app(
 
     app = FastAPI(title="sb3-skip labelling", version=__version__, docs_url=None, redoc_url=None, openapi_url=None)
     app.state.token, app.state.loopback, app.state.cache = token, loopback, cache
+    # Inside the guard below (middleware added later wraps it): a chunked body's bytes are capped too.
+    app.add_middleware(BodyLimit, max_bytes=MAX_BODY_BYTES)
 
     # ------------------------------------------------------------------ cross-cutting checks
 
