@@ -352,7 +352,7 @@ class RewardEnsemble(LearnedReward):
 
     @classmethod
     def _file_config(cls, config: dict[str, Any]) -> dict[str, Any]:
-        # Files from before the offset existed were trained and used without one.
+        # A file without the entry was trained and used without an offset.
         return {"reward_offset": 0.0, **config}
 
     def transition_rewards(self, obs: Any, skills: Any, next_obs: Any = None) -> np.ndarray:

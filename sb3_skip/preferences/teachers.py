@@ -18,11 +18,10 @@ The scripted teacher's rules (docs/design.md section 8), compared in this order:
    FIRST and LAST states (the released code used the last state twice, so its rule 3 was always 0).
    The states are the simulator's noise-free joint positions, which segments recorded in a skill
    env carry (``Segment.qpos``); the observations are used only for segments without them. Progress
-   differences below ``progress_tolerance`` are a tie. With exact comparison, objects that nobody
-   touched decided between two segments: their joints settle by up to 2e-3 in five skills from the
-   start state (measured: microwave 1.1e-3, hinge cabinet 1.8e-3, kettle 2.8e-4) and the observations
-   add noise on top; 20 of 20 pairs of idle segments got a decisive label, so on the kettle tasks,
-   where most early segments are idle, most labels were coin flips that the reward model learned.
+   differences below ``progress_tolerance`` are a tie: with exact comparison, objects that nobody
+   touched would decide between two segments (their joints settle a little after the start state,
+   and the observations add noise on top), so on the kettle tasks, where most early segments are
+   idle, most labels would be coin flips that the reward model learns (docs/design.md section 8).
 
 B-Pref's noise models need one number per segment, a "return". The scripted teacher's return is the
 sum over the segment's transitions of ``reward_weight * r_t + p_t``, plus ``stage_weight * stage``

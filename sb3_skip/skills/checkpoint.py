@@ -122,7 +122,7 @@ class SkillCheckpoint:
             scale,
             payload["info"],
             None if cls_norm is None else StateNormalizer.from_state_dict(cls_norm),
-            payload.get("prior_divergence"),  # absent from checkpoints made before it was measured
+            payload.get("prior_divergence"),  # absent from a checkpoint whose extraction did not measure it
         )
 
     def check_compatible(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:

@@ -239,7 +239,7 @@ class SkillExtractor:
         state = read_state(self.state_path, self.config.run_dir, "extraction")
         if state is None:
             return False
-        # A setting added after the state was saved had its default value then.
+        # A setting missing from a saved state ran at its default.
         saved = {**ExtractionConfig(dataset="", out="").resume_key(), **state["key"]}
         if saved != self.config.resume_key():
             raise ValueError(

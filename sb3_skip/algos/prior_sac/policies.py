@@ -68,7 +68,7 @@ class PriorNetwork(nn.Module):
     """A state-conditioned diagonal Gaussian, or mixture of them, with the prior's architecture and normalisation.
 
     :param spec: from :func:`prior_spec_from_checkpoint`; ``spec["components"]`` > 1 is a mixture
-        (absent from models saved before mixtures existed: one Gaussian)
+        (absent: one Gaussian, as in a model saved without the entry)
     """
 
     def __init__(self, spec: dict[str, Any]):
