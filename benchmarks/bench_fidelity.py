@@ -231,7 +231,7 @@ def main() -> None:
         parser.error(f"--skip-demos and --refine-steps must be >= 0, got {args.skip_demos} and {args.refine_steps}.")
     if args.demos < 1:
         parser.error(
-            f"--demos must be >= 1, got {args.demos}; for the prior rollouts (c) alone use benchmarks/prior_rollouts.py."
+            f"--demos must be >= 1, got {args.demos}; for the prior rollouts (c) alone use experiments/prior_rollouts.py."
         )
     if not args.skills and not args.merge:
         parser.error("give --skills NAME=CHECKPOINT ... and/or --merge FILE.json ...")
