@@ -209,7 +209,7 @@ class PriorSAC(SAC):
         lies between them, as a one-Gaussian prior's copy would, and every mode is then downhill in
         D for the critic to choose among. On the kitchen's mixture skills 2,000 steps of this fit
         leave D at 2.9 nats, where as many steps on D itself (mode-seeking, sampled) leave 5.0
-        (``benchmarks/actor_fit.py``). It needs the warm-up's states, so it runs at the first
+        (``experiments/actor_fit.py``). It needs the warm-up's states, so it runs at the first
         update: evaluations before ``learning_starts`` see the unfitted actor.
         """
         for _ in range(self.prior_fit_steps):
