@@ -7,14 +7,16 @@ One skill step is 10 env steps; the table gives env steps.
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import numpy as np
 
 
 def main() -> None:
-    for run in sys.argv[1:]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="zoo run folders with evaluations.npz")
+    for run in parser.parse_args().runs:
         data = np.load(Path(run) / "evaluations.npz")
         print(f"{run}: {len(data['timesteps'])} evaluations of {data['results'].shape[1]} episodes")
         print(f"{'env steps':>10} {'success':>8} {'mean return':>12}")
