@@ -24,17 +24,29 @@ FAKE_TRAIN = textwrap.dedent(
     from pathlib import Path
     import numpy as np
 
+    calls = Path(os.environ["FAKE_CALLS"])
+    with open(calls, "a") as f:
+        f.write(" ".join(sys.argv[1:]) + "\\n")
+    if sys.argv[1] == "evaluate":  # the final model's evaluation: deterministic 1 subtask, stochastic half
+        p = argparse.ArgumentParser()
+        p.add_argument("cmd"); p.add_argument("--model"); p.add_argument("--json"); p.add_argument("--episodes", type=int)
+        p.add_argument("--deterministic", action="store_true")
+        args, _ = p.parse_known_args()
+        assert Path(args.model).is_file(), args.model
+        subtasks = [1] * args.episodes if args.deterministic else [i % 2 for i in range(args.episodes)]
+        result = {"episodes": args.episodes, "mean_subtasks": float(np.mean(subtasks)), "subtasks": subtasks,
+                  "success_rate": float(np.mean(subtasks))}
+        Path(args.json).write_text(json.dumps(result))
+        sys.exit(0)
     p = argparse.ArgumentParser()
     p.add_argument("cmd"); p.add_argument("--algo"); p.add_argument("--env"); p.add_argument("-n", type=int)
     p.add_argument("-f"); p.add_argument("--seed", type=int); p.add_argument("--eval-freq", type=int)
     args, _ = p.parse_known_args()
-    calls = Path(os.environ["FAKE_CALLS"])
-    with open(calls, "a") as f:
-        f.write(" ".join(sys.argv[1:]) + "\\n")
     if os.environ.get("FAKE_FAIL") and os.environ["FAKE_FAIL"] in " ".join(sys.argv):
         sys.exit(3)
     run = Path(args.f) / args.algo / f"{args.env}_1"
     run.mkdir(parents=True)
+    (run / f"{args.env}.zip").write_bytes(b"model")
     # A known curve: success rises with steps; the "skip" skills reach 1, the "none" skills stay at 0.
     level = 0.0 if "skills-none" in " ".join(sys.argv) else 1.0
     t = np.arange(1, args.n // args.eval_freq + 1) * args.eval_freq
@@ -158,8 +170,9 @@ def test_claims_are_checked_with_their_rules():
 def test_grid_commands_are_valid_sb3_skip_train_commands(tmp_path):
     parser = build_parser()
     profile = PROFILES["paper"]
-    specs = build_grid(profile, tasks=["mkb"], seeds=[1])
+    specs = build_grid(profile, tasks=["mkb"], seeds=[1], methods=list(METHODS))
     assert len(specs) == len(METHODS)
+    assert "skip-true-reward" not in profile.methods  # the paper's figure has the oracle as its true-reward line
     for spec in specs:
         method = METHODS[spec.method]
         argv = train_command(spec, tmp_path / "zoo", "skills.pt" if method.skills else None, "data/ds")
@@ -198,3 +211,51 @@ def test_the_grid_runs_on_ray_one_task_per_run(tmp_path, fake):
         ray.shutdown()
     assert len(_calls(fake)) == 3
     assert len(ResultsStore(tmp_path / "results").results()) == 3
+
+
+def test_the_suite_runs_skip_on_six_tasks_with_the_true_reward_beside_it_and_evaluates_final_models(tmp_path, fake):
+    suite = PROFILES["suite"]
+    specs = build_grid(suite)
+    assert {(s.method, s.task, s.seed) for s in specs} == {
+        *(("skip", task, seed) for task in ("m", "k", "mk", "kb", "mkb", "kbc") for seed in (0, 1, 2)),
+        *(("skip-true-reward", task, 0) for task in ("m", "k", "mk", "kb", "mkb", "kbc")),
+    }
+    assert {s.env_steps for s in specs} == {300_000} and {s.final_episodes for s in specs} == {50}
+    assert len(build_grid(suite, seeds=[0, 1])) == 6 * 2 * 2  # --seeds applies to every method
+    # A candidate default: its train arguments are part of every run's spec and command.
+    candidate = ["-params", "time_limits_as_terminals:True"]
+    path = run_benchmark(
+        "suite",
+        tmp_path / "results",
+        workers=2,
+        skills_dir=fake["skills_dir"],
+        tasks=["m"],
+        env_steps=20_000,
+        train_args=candidate,
+        command=fake["command"],
+        report=lambda line: None,
+    )
+    trains = [c for c in _calls(fake) if c.startswith("train")]
+    evaluations = [c for c in _calls(fake) if c.startswith("evaluate")]
+    assert len(trains) == 4 and all(c.endswith("-params time_limits_as_terminals:True") for c in trains)
+    assert len(evaluations) == 8 and sum("--deterministic" in c for c in evaluations) == 4
+    assert all("--episodes 50" in c for c in evaluations)
+    result = json.loads((tmp_path / "results" / "runs" / "skip__m__seed1" / "result.json").read_text())
+    assert result["final_model"]["deterministic"]["mean_subtasks"] == 1.0
+    assert result["final_model"]["stochastic"]["subtasks"] == [i % 2 for i in range(50)]
+    text = path.read_text()
+    assert "Final models (50 episodes each" in text
+    assert "| m | SkiP | 3 | 1.00 +- 0.00 | 1.00, 1.00, 1.00 | 100% +- 0% | 0.50 +- 0.00 | 0.50, 0.50, 0.50 | 50% +- 0% |" in text
+    assert "| m | SkiP skills, true reward | 1 |" in text
+    assert "--train-args '-params time_limits_as_terminals:True'" in text
+    # The same store with other train arguments is refused, not mixed.
+    with pytest.raises(ValueError, match="other settings"):
+        run_benchmark(
+            "suite",
+            tmp_path / "results",
+            skills_dir=fake["skills_dir"],
+            tasks=["m"],
+            env_steps=20_000,
+            command=fake["command"],
+            report=lambda line: None,
+        )

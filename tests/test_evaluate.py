@@ -1,5 +1,7 @@
 """`sb3-skip evaluate`: the success table and a headless MP4 of an episode."""
 
+import json
+
 import imageio.v2 as imageio
 import pytest
 
@@ -77,8 +79,11 @@ def test_evaluate_scores_the_subtask_list_the_run_trained_on(tmp_path, capsys):
     assert "on the subtasks, in order: light switch" in out and "| light switch | 1 |" in out
     assert "microwave" not in out  # KitchenTask-v0's own default list
     # --env-kwargs overrides the run's, and a malformed item is refused by name.
-    assert main([*argv, "--env-kwargs", "subtasks:['kettle','bottom burner']"]) == 0
+    assert main([*argv, "--env-kwargs", "subtasks:['kettle','bottom burner']", "--json", str(tmp_path / "r.json")]) == 0
     assert "| kettle > bottom burner | 1 |" in capsys.readouterr().out
+    written = json.loads((tmp_path / "r.json").read_text())
+    assert written["subtasks_scored"] == ["kettle", "bottom burner"] and written["episodes"] == 1
+    assert written["deterministic"] is False and len(written["subtasks"]) == 1
     with pytest.raises(SystemExit):
         main([*argv, "--env-kwargs", "subtasks=kettle"])
     assert "takes KEY:VALUE items" in capsys.readouterr().err

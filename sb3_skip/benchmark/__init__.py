@@ -88,6 +88,7 @@ def run_benchmark(
     tasks: list[str] | None = None,
     seeds: list[int] | None = None,
     env_steps: int | None = None,
+    train_args: list[str] | None = None,
     docs: str | Path | None = None,
     report_only: bool = False,
     command: list[str] | None = None,
@@ -95,7 +96,7 @@ def run_benchmark(
 ) -> Path:
     """Run (or resume) a profile's grid, then write the tables, the figure and the results markdown.
 
-    :param profile: ``quick`` or ``paper``
+    :param profile: a name of :data:`PROFILES` (``quick``, ``suite``, ``paper``)
     :param out: results store folder
     :param workers: runs at once on this machine
     :param ray_address: run on a Ray cluster instead
@@ -105,6 +106,7 @@ def run_benchmark(
     :param tasks: narrow the grid to these task codes
     :param seeds: other seeds
     :param env_steps: another budget per run
+    :param train_args: further ``sb3-skip train`` arguments of every run (a candidate default)
     :param docs: also write the markdown here
     :param report_only: only regenerate the report from finished runs
     :param command: executable prefix of ``sb3-skip`` (tests)
@@ -113,7 +115,7 @@ def run_benchmark(
     if profile not in PROFILES:
         raise ValueError(f"Unknown profile {profile!r}; valid: {sorted(PROFILES)}.")
     chosen = PROFILES[profile]
-    specs = build_grid(chosen, methods, tasks, seeds, env_steps)
+    specs = build_grid(chosen, methods, tasks, seeds, env_steps, train_args)
     skills_dir = Path(skills_dir) if skills_dir else Path(out) / "skills"
     invocation = [
         "sb3-skip",
@@ -133,6 +135,8 @@ def run_benchmark(
     for flag, values in (("--methods", methods), ("--tasks", tasks), ("--seeds", seeds)):
         if values:
             invocation += [flag, *map(str, values)]
+    if train_args:
+        invocation += ["--train-args", shlex.join(train_args)]
     if not report_only:
         keys = [METHODS[s.method].skills for s in specs if METHODS[s.method].skills]
         skills = prepare_skills(keys, skills_dir, dataset, report, command)

@@ -61,6 +61,7 @@ METHODS: dict[str, Method] = {
         Method("flat-prior", "flat prior (true reward)", "flat_sac", "flat", "true", atomic=True),
         Method("atomic-pref", "atomic preferences (PEBBLE)", "atomic_sac", None, "preferences", atomic=True, needs_dataset=True),
         Method("oracle", "SPiRL oracle (true reward)", "sac", "oracle", "true"),
+        Method("skip-true-reward", "SkiP skills, true reward", "sac", "skip", "true"),
     )
 }
 
@@ -69,7 +70,7 @@ METHODS: dict[str, Method] = {
 class Profile:
     """A grid and its budget.
 
-    :param name: ``quick`` or ``paper``
+    :param name: ``quick``, ``suite`` or ``paper``
     :param methods: method names (keys of :data:`METHODS`)
     :param tasks: task codes (``m``, ``k``, ``mk``, ``kb``, ``mkb``, ``kbc``)
     :param seeds: seeds per method and task
@@ -78,6 +79,9 @@ class Profile:
     :param query_batch: queries per session (times ``label_factor``)
     :param eval_every: env steps between evaluations
     :param eval_episodes: deterministic evaluation episodes per evaluation
+    :param final_episodes: episodes of the final model's evaluation, deterministic and stochastic
+        (``sb3-skip evaluate`` after training); 0 = none
+    :param seeds_by_method: other seeds for some methods (e.g. one seed of a reference method)
     :param note: how the budget was chosen (goes into docs/results.md)
     """
 
@@ -90,6 +94,8 @@ class Profile:
     query_batch: int = 128
     eval_every: int = 10_000
     eval_episodes: int = 10
+    final_episodes: int = 0
+    seeds_by_method: dict[str, tuple[int, ...]] = field(default_factory=dict)
     note: str = ""
 
 
@@ -105,9 +111,23 @@ PROFILES: dict[str, Profile] = {
         "(`sb3-skip quickstart`, 80k env steps of the same kind, uses about 8 CPU-minutes). Wall and CPU minutes "
         "of each run are in results.csv.",
     ),
+    "suite": Profile(
+        "suite",
+        methods=("skip", "skip-true-reward"),
+        tasks=tuple(TASKS),
+        seeds=(0, 1, 2),
+        env_steps=300_000,
+        label_budget=1000,
+        final_episodes=50,
+        seeds_by_method={"skip-true-reward": (0,)},
+        note="The arbiter of the shipped defaults: SkiP from preferences (scripted teacher) on the six tasks, "
+        "3 seeds, 300k env steps and at most 1,000 labels per run, the skills' own prior-regularised SAC on the "
+        "true reward beside it (seed 0; more with --seeds). Each final model is evaluated for 50 episodes, "
+        "deterministic and stochastic. A run takes about 75 minutes on one core.",
+    ),
     "paper": Profile(
         "paper",
-        methods=tuple(METHODS),
+        methods=tuple(name for name in METHODS if name != "skip-true-reward"),  # the paper's figure
         tasks=tuple(TASKS),
         seeds=(0, 1, 2),
         env_steps=1_500_000,
@@ -141,6 +161,7 @@ class RunSpec:
     eval_every: int = 10_000
     eval_episodes: int = 10
     extra: tuple[str, ...] = field(default=())
+    final_episodes: int = 0
 
     @property
     def run_id(self) -> str:
@@ -164,15 +185,18 @@ def build_grid(
     tasks: list[str] | None = None,
     seeds: list[int] | None = None,
     env_steps: int | None = None,
+    train_args: list[str] | None = None,
 ) -> list[RunSpec]:
     """The runs of a profile, optionally narrowed (``methods`` / ``tasks`` / ``seeds``) or resized.
+
+    :param train_args: further ``sb3-skip train`` arguments of every run (e.g. ``-params KEY:VALUE``),
+        to measure a candidate default: they are part of each run's spec
 
     :return: run specs, ordered task by task, seed by seed, method by method (so a partly finished
         grid has whole comparisons first)
     """
     methods = list(methods or profile.methods)
     tasks = list(tasks or profile.tasks)
-    seeds = list(profile.seeds if seeds is None else seeds)
     for name in methods:
         if name not in METHODS:
             raise ValueError(f"Unknown method {name!r}; valid: {sorted(METHODS)}.")
@@ -183,9 +207,12 @@ def build_grid(
     if budget < H:
         raise ValueError(f"A run needs at least {H} env steps, got {budget}.")
     runs = []
+    seeds_of = {name: list(seeds if seeds is not None else profile.seeds_by_method.get(name, profile.seeds)) for name in methods}
     for code in tasks:
-        for seed in seeds:
+        for seed in sorted({s for name in methods for s in seeds_of[name]}):
             for name in methods:
+                if seed not in seeds_of[name]:
+                    continue
                 factor = METHODS[name].label_factor
                 runs.append(
                     RunSpec(
@@ -197,6 +224,8 @@ def build_grid(
                         profile.query_batch * factor,
                         profile.eval_every,
                         profile.eval_episodes,
+                        tuple(train_args or ()),
+                        profile.final_episodes,
                     )
                 )
     return runs

@@ -49,12 +49,27 @@ def run_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "final_success": r.get("final_success"),
                 "best_success": r.get("best_success"),
                 "labels_used": r.get("labels_used"),
+                **_final_model_columns(r.get("final_model")),
                 "train_episodes": len(r["train"]["env_steps"]),
                 "wall_min": round(r["wall_s"] / 60, 1),
                 "cpu_min": None if r.get("cpu_s") is None else round(r["cpu_s"] / 60, 1),
             }
         )
     return sorted(rows, key=lambda row: (list(TASKS).index(row["task"]), _method_order(row["method"]), row["seed"]))
+
+
+#: The final-model evaluation's modes and their column prefixes.
+FINAL_MODES = {"deterministic": "det", "stochastic": "stoch"}
+
+
+def _final_model_columns(final: dict[str, Any] | None) -> dict[str, float | None]:
+    """``det_subtasks``, ``det_success``, ``stoch_subtasks``, ``stoch_success`` of a run's final model (None if not evaluated)."""
+    columns: dict[str, float | None] = {}
+    for mode, prefix in FINAL_MODES.items():
+        measured = (final or {}).get(mode) or {}
+        columns[f"{prefix}_subtasks"] = measured.get("mean_subtasks")
+        columns[f"{prefix}_success"] = measured.get("success_rate")
+    return columns
 
 
 def _method_order(name: str) -> int:
@@ -71,8 +86,17 @@ def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         subtasks, subtasks_se = _mean_se([r["final_subtasks"] for r in rows])
         success, success_se = _mean_se([r["final_success"] for r in rows])
         labels = [r["labels_used"] for r in rows if r["labels_used"] is not None]
+        final: dict[str, Any] = {}
+        for prefix in FINAL_MODES.values():
+            for kind in ("subtasks", "success"):
+                column = f"{prefix}_{kind}"
+                final[column], final[f"{column}_se"] = _mean_se([r[column] for r in rows])
+            final[f"{prefix}_per_seed"] = {
+                r["seed"]: r[f"{prefix}_subtasks"] for r in rows if r[f"{prefix}_subtasks"] is not None
+            }
         table.append(
             {
+                **final,
                 "task": task,
                 "method": method,
                 "seeds": len(rows),
@@ -215,6 +239,37 @@ def _fmt(mean: float, se: float, percent: bool = False) -> str:
     return f"{mean:.2f} +- {se:.2f}"
 
 
+def _per_seed(values: dict[int, float]) -> str:
+    return ", ".join(f"{values[seed]:.2f}" for seed in sorted(values))
+
+
+def _final_models_markdown(table: list[dict[str, Any]], specs: list[RunSpec]) -> list[str]:
+    """The final models' table (``sb3-skip evaluate`` after training), when the grid evaluates them."""
+    episodes = max((s.final_episodes for s in specs), default=0)
+    rows = [row for row in table if row["det_per_seed"] or row["stoch_per_seed"]]
+    if not episodes or not rows:
+        return []
+    lines = [
+        "",
+        f"Final models ({episodes} episodes each, deterministic and stochastic policy; true task reward; mean +- s.e.",
+        "over seeds, then each seed's mean in seed order):",
+        "",
+        "| task | method | seeds | deterministic: subtasks | per seed | task success | stochastic: subtasks | per seed | task success |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        label = METHODS[row["method"]].label if row["method"] in METHODS else row["method"]
+        cells = [row["task"], label, str(row["seeds"])]
+        for prefix in FINAL_MODES.values():
+            cells += [
+                _fmt(row[f"{prefix}_subtasks"], row[f"{prefix}_subtasks_se"]),
+                _per_seed(row[f"{prefix}_per_seed"]),
+                _fmt(row[f"{prefix}_success"], row[f"{prefix}_success_se"], True),
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def results_markdown(
     results: list[dict[str, Any]], profile: Profile, specs: list[RunSpec], commands: list[str], figure: str
 ) -> str:
@@ -261,6 +316,7 @@ def results_markdown(
             f"| {row['task']} | {label} | {row['seeds']} | {row['env_steps']:,} | "
             f"{_fmt(row['subtasks'], row['subtasks_se'])} | {_fmt(row['success'], row['success_se'], True)} | {labels} |"
         )
+    lines += _final_models_markdown(table, specs)
     lines += ["", f"![learning curves]({figure})", "", "## The paper's claims, here", ""]
     claims = check_claims(table)
     lines += [f"- **{claim}**: {verdict}." for claim, verdict in claims] or ["- No claim can be checked yet."]

@@ -8,6 +8,7 @@ back (:func:`read_run`) and written as the run's ``result.json``.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -140,8 +141,44 @@ def run_one(
         "cpu_s": cpu,
         **read_run(run_dir, spec),
     }
+    if spec.final_episodes:
+        try:
+            result["final_model"] = evaluate_final_model(run_dir, spec, command, env)
+        except (subprocess.CalledProcessError, FileNotFoundError) as error:
+            return {"run_id": spec.run_id, "error": f"final-model evaluation failed ({error}); see {run_dir / 'evaluate.log'}"}
     store.finish(spec, result)
     return result
+
+
+def evaluate_final_model(
+    run_dir: Path, spec: RunSpec, command: list[str] | None = None, env: dict[str, str] | None = None
+) -> dict[str, Any]:
+    """``sb3-skip evaluate`` of a finished run's final model, deterministic and stochastic.
+
+    The final model, not the best evaluation: a model chosen with the true reward is no result of
+    learning from a learned one.
+
+    :return: per mode (``deterministic``, ``stochastic``): episodes, mean subtasks, task success and the
+        subtasks of every episode
+    """
+    zoo_dir = _zoo_run_folder(run_dir, spec)
+    model = zoo_dir / f"{spec.env_id}.zip"
+    if not model.is_file():
+        raise FileNotFoundError(f"No final model at {model}")
+    prefix = command or [sys.executable, "-m", "sb3_skip.cli.main"]
+    final: dict[str, Any] = {}
+    with open(run_dir / "evaluate.log", "w") as log:
+        for mode in ("deterministic", "stochastic"):
+            out = run_dir / f"final_{mode}.json"
+            argv = [*prefix, "evaluate", "--model", str(model), "--env", spec.env_id, "--episodes", str(spec.final_episodes)]
+            argv += ["--json", str(out), *(["--deterministic"] if mode == "deterministic" else [])]
+            log.write(" ".join(argv) + "\n")
+            log.flush()
+            subprocess.run(argv, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=run_dir, check=True)
+            with open(out) as f:
+                data = json.load(f)
+            final[mode] = {k: data[k] for k in ("episodes", "mean_subtasks", "success_rate", "subtasks")}
+    return final
 
 
 def run_grid(

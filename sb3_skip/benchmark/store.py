@@ -45,7 +45,8 @@ class ResultsStore:
         if not path.is_file():
             return False
         with open(path) as f:
-            stored = json.load(f)["spec"]
+            # A spec stored before a field existed reads with that field's default.
+            stored = RunSpec.from_dict(json.load(f)["spec"]).to_dict()
         if stored != spec.to_dict():
             changed = {k: (stored.get(k), v) for k, v in spec.to_dict().items() if stored.get(k) != v}
             raise ValueError(

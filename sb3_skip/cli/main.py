@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 
@@ -512,6 +513,7 @@ def _add_evaluate(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--deterministic", action="store_true", help="use the policy's mean action")
     parser.add_argument("--video", default=None, help="also write an MP4 of the first episode here")
+    parser.add_argument("--json", default=None, help="also write the result here: per-episode subtasks, successes, returns")
     parser.set_defaults(func=_run_evaluate)
 
 
@@ -536,6 +538,9 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     print(f"scoring {args.env} on the subtasks, in order: {', '.join(subtasks)}")
     result = evaluate(model, env, args.episodes, seed=args.seed, deterministic=args.deterministic)
     print(result.table(task_name(args.env, subtasks)))
+    if args.json:
+        info = {"model": str(args.model), "env_id": args.env, "subtasks_scored": list(subtasks), "seed": args.seed}
+        print(f"wrote {result.write_json(args.json, deterministic=args.deterministic, **info)}")
     if args.video:
         env, recorder = make_eval_env(args.env, skill_space, args.skills or skills, render=True, env_kwargs=env_kwargs)
         evaluate(model, env, 1, seed=args.seed, deterministic=args.deterministic)
@@ -736,10 +741,12 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--profile",
-        choices=("quick", "paper"),
+        choices=("quick", "suite", "paper"),
         default="quick",
         help="quick: m and k, SkiP / SkiP without extraction feedback / oracle, one seed, about an "
-        "hour on 2 cores; paper: every method and task, 3 seeds, the paper's budget",
+        "hour on 2 cores; suite: SkiP on the six tasks x 3 seeds at 300k env steps with the true reward "
+        "beside it, final models evaluated (the arbiter of the shipped defaults); paper: every method and "
+        "task, 3 seeds, the paper's budget",
     )
     parser.add_argument("--out", default="results", help="results store (resumed if it exists)")
     parser.add_argument("--workers", type=_positive_int, default=2, help="runs at once on this machine")
@@ -760,6 +767,13 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--tasks", nargs="+", default=None, help="only these task codes (m k mk kb mkb kbc)")
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help="other seeds")
     parser.add_argument("--env-steps", type=_positive_int, default=None, help="another budget per run (env steps)")
+    parser.add_argument(
+        "--train-args",
+        type=shlex.split,
+        default=None,
+        help='further `sb3-skip train` arguments of every run, one quoted string (e.g. "-params '
+        'time_limits_as_terminals:True"): a candidate default measured on the grid; use another --out for each',
+    )
     parser.add_argument("--docs", default=None, help="also write the results markdown here, e.g. docs/results.md")
     parser.add_argument("--report-only", action="store_true", help="only rewrite the report from finished runs")
     parser.set_defaults(func=_run_benchmark)
@@ -779,6 +793,7 @@ def _run_benchmark(args: argparse.Namespace) -> int:
         tasks=args.tasks,
         seeds=args.seeds,
         env_steps=args.env_steps,
+        train_args=args.train_args,
         docs=args.docs,
         report_only=args.report_only,
     )

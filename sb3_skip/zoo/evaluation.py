@@ -151,6 +151,28 @@ class EvaluationResult:
     successes: list[bool]
     returns: list[float]
 
+    def write_json(self, path: str | os.PathLike, **info: Any) -> Path:
+        """Write the result (atomically) as JSON: ``info``, the episodes and their means.
+
+        :param path: the file
+        :param info: further keys (the model, the env, the mode)
+        """
+        import json
+
+        from sb3_skip.common.atomic import atomic_write_bytes
+
+        data = {
+            **info,
+            "episodes": len(self.subtasks),
+            "mean_subtasks": float(np.mean(self.subtasks)),
+            "success_rate": float(np.mean(self.successes)),
+            "mean_return": float(np.mean(self.returns)),
+            "subtasks": self.subtasks,
+            "successes": self.successes,
+            "returns": self.returns,
+        }
+        return atomic_write_bytes(json.dumps(data, indent=1).encode(), path)
+
     def table(self, task: str) -> str:
         """The result as a markdown table row with its header (task = the task's short name)."""
         return "\n".join(
