@@ -207,10 +207,10 @@ class PriorSAC(SAC):
         the loss is that Gaussian's analytic KL to the actor, a regression). Where one mode
         dominates, as in most states, that is the mode; where several subtasks may come next it
         lies between them, as a one-Gaussian prior's copy would, and every mode is then downhill in
-        D for the critic to choose among. It also gets closer in fewer steps than fitting D itself
-        (mode-seeking, sampled; docs/design.md section 6 has the numbers). It needs the warm-up's
-        states, so it runs at the first update: evaluations before ``learning_starts`` see the
-        unfitted actor.
+        D for the critic to choose among. As many steps on D itself (mode-seeking, sampled) leave D
+        higher, much of the target divergence spent before RL (docs/design.md section 6). It needs
+        the warm-up's states, so it runs at the first update: evaluations before ``learning_starts``
+        see the unfitted actor.
         """
         for _ in range(self.prior_fit_steps):
             obs = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env).observations
