@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -17,6 +18,8 @@ from sb3_skip.benchmark import METHODS, PROFILES, ResultsStore, build_grid, run_
 from sb3_skip.benchmark.report import aggregate, check_claims
 from sb3_skip.benchmark.skills import prepare_skills
 from sb3_skip.cli.main import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
 
 FAKE_TRAIN = textwrap.dedent(
     """
@@ -245,7 +248,11 @@ def test_the_suite_runs_skip_on_six_tasks_with_the_true_reward_beside_it_and_eva
     assert result["final_model"]["stochastic"]["subtasks"] == [i % 2 for i in range(50)]
     text = path.read_text()
     assert "Final models (50 episodes each" in text
-    assert "| m | SkiP | 3 | 1.00 +- 0.00 | 1.00, 1.00, 1.00 | 100% +- 0% | 0.50 +- 0.00 | 0.50, 0.50, 0.50 | 50% +- 0% |" in text
+    assert (
+        "| m | SkiP | 3 | 20,000 | 1.00 +- 0.00 | 1.00, 1.00, 1.00 | 100% +- 0% | 0.50 +- 0.00 | 0.50, 0.50, 0.50 | 50% +- 0% |"
+        in text
+    )
+    assert "other settings" not in text
     assert "| m | SkiP skills, true reward | 1 |" in text
     assert "--train-args '-params time_limits_as_terminals:True'" in text
     # The same store with other train arguments is refused, not mixed.
@@ -259,3 +266,34 @@ def test_the_suite_runs_skip_on_six_tasks_with_the_true_reward_beside_it_and_eva
             command=fake["command"],
             report=lambda line: None,
         )
+
+
+def test_a_run_made_by_hand_is_recorded_and_reported_with_its_own_settings(tmp_path):
+    import importlib.util
+
+    import numpy as np
+
+    from sb3_skip.benchmark import write_report
+
+    spec = importlib.util.spec_from_file_location("record_run", ROOT / "scripts" / "record_run.py")
+    record_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(record_run)
+    run = tmp_path / "sac" / "KitchenKettle-v0_1"
+    run.mkdir(parents=True)
+    t = np.array([1000, 2000])
+    np.savez(run / "evaluations.npz", timesteps=t, results=np.array([[0.0], [1.0]]), successes=np.array([[0.0], [1.0]]))
+    (run / "0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t,is_success,subtasks_completed\n1.0,100,1,True,1\n')
+    (run / "model.zip").write_bytes(b"not kept")
+    store = tmp_path / "store"
+    argv = ["--store", str(store), "--method", "skip", "--task", "k", "--seed", "0", "--env-steps", "20000"]
+    assert record_run.main([*argv, "--run", str(run), "--labels", "64", "--final", "1.00,1.00", "0.90,0.90"]) == 0
+    kept = store / "runs" / "skip__k__seed0"
+    assert sorted(p.name for p in kept.iterdir()) == ["0.monitor.csv", "evaluations.npz", "result.json", "spec.json"]
+    result = json.loads((kept / "result.json").read_text())
+    assert result["eval"]["env_steps"] == [10_000, 20_000] and result["labels_used"] == 64
+    assert result["final_model"]["stochastic"]["mean_subtasks"] == 0.9
+    text = write_report(store, PROFILES["suite"], build_grid(PROFILES["suite"]), ["sb3-skip benchmark"]).read_text()
+    assert "Measured with other settings than this grid's (1 runs" in text and "skip__k__seed0 (env_steps 20000)" in text
+    assert "| k | SkiP | 1 | 20,000 | 1.00 +- 0.00 | 1.00 | 100% +- 0% | 0.90 +- 0.00 | 0.90 | 90% +- 0% |" in text
+    with pytest.raises(SystemExit):  # not a zoo run folder
+        record_run.main([*argv, "--run", str(tmp_path)])

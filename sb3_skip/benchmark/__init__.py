@@ -55,16 +55,15 @@ def write_report(
     """
     out = Path(out)
     store = ResultsStore(out)
-    wanted = {s.run_id: s.to_dict() for s in specs}
-    results = [r for r in store.results() if wanted.get(RunSpec.from_dict(r["spec"]).run_id) == r["spec"]]
+    # Every run of the grid in the store, also one measured with other settings (the report says which).
+    wanted = {s.run_id for s in specs}
+    results = [r for r in store.results() if RunSpec.from_dict(r["spec"]).run_id in wanted]
     write_csv(run_rows(results), out / "results.csv")
     write_csv(aggregate(results), out / "summary.csv")
     write_csv(curve_rows(results), out / "curves.csv")
     figure = out / "curves.png"
     if any(r["eval"]["env_steps"] for r in results):
-        plot_curves(
-            results, figure, title=f"sb3-skip benchmark, profile {profile.name}, {specs[0].env_steps:,} env steps per run"
-        )
+        plot_curves(results, figure, title=f"sb3-skip benchmark, profile {profile.name}")
     targets = [out / "results.md"] + ([Path(docs)] if docs else [])
     for target in targets:
         relative = Path(_relpath(figure, target.parent))

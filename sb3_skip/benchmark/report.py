@@ -100,7 +100,7 @@ def aggregate(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "task": task,
                 "method": method,
                 "seeds": len(rows),
-                "env_steps": rows[0]["env_steps"],
+                "env_steps": " / ".join(f"{steps:,}" for steps in sorted({r["env_steps"] for r in rows})),
                 "subtasks": subtasks,
                 "subtasks_se": subtasks_se,
                 "success": success,
@@ -239,6 +239,21 @@ def _fmt(mean: float, se: float, percent: bool = False) -> str:
     return f"{mean:.2f} +- {se:.2f}"
 
 
+def _other_settings_note(other: list[dict[str, Any]], wanted: dict[str, dict[str, Any]]) -> str:
+    """Which runs of the store were measured with other settings than the grid's (each shown with its own)."""
+    parts = []
+    for r in other:
+        spec = RunSpec.from_dict(r["spec"]).to_dict()
+        grid = wanted[RunSpec.from_dict(r["spec"]).run_id]
+        changed = ", ".join(f"{k} {spec[k]}" for k in spec if spec[k] != grid[k])
+        parts.append(f"{r['run_id'] if 'run_id' in r else RunSpec.from_dict(r['spec']).run_id} ({changed})")
+    return (
+        f"Measured with other settings than this grid's ({len(other)} runs, each counted with its own): "
+        + "; ".join(parts)
+        + ". The grid's own run of each replaces it once run into a fresh store."
+    )
+
+
 def _per_seed(values: dict[int, float]) -> str:
     return ", ".join(f"{values[seed]:.2f}" for seed in sorted(values))
 
@@ -254,12 +269,12 @@ def _final_models_markdown(table: list[dict[str, Any]], specs: list[RunSpec]) ->
         f"Final models ({episodes} episodes each, deterministic and stochastic policy; true task reward; mean +- s.e.",
         "over seeds, then each seed's mean in seed order):",
         "",
-        "| task | method | seeds | deterministic: subtasks | per seed | task success | stochastic: subtasks | per seed | task success |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| task | method | seeds | env steps | deterministic: subtasks | per seed | task success | stochastic: subtasks | per seed | task success |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         label = METHODS[row["method"]].label if row["method"] in METHODS else row["method"]
-        cells = [row["task"], label, str(row["seeds"])]
+        cells = [row["task"], label, str(row["seeds"]), row["env_steps"]]
         for prefix in FINAL_MODES.values():
             cells += [
                 _fmt(row[f"{prefix}_subtasks"], row[f"{prefix}_subtasks_se"]),
@@ -275,6 +290,8 @@ def results_markdown(
 ) -> str:
     """The text of ``docs/results.md`` for the finished ``results`` of the grid ``specs``."""
     table = aggregate(results)
+    wanted = {s.run_id: s.to_dict() for s in specs}
+    other = [r for r in results if RunSpec.from_dict(r["spec"]).to_dict() != wanted.get(RunSpec.from_dict(r["spec"]).run_id)]
     done = {RunSpec.from_dict(r["spec"]).run_id for r in results}
     missing = [s.run_id for s in specs if s.run_id not in done]
     grid = {
@@ -313,9 +330,11 @@ def results_markdown(
         label = METHODS[row["method"]].label if row["method"] in METHODS else row["method"]
         labels = "-" if row["labels_used"] is None else f"{row['labels_used']:.0f}"
         lines.append(
-            f"| {row['task']} | {label} | {row['seeds']} | {row['env_steps']:,} | "
+            f"| {row['task']} | {label} | {row['seeds']} | {row['env_steps']} | "
             f"{_fmt(row['subtasks'], row['subtasks_se'])} | {_fmt(row['success'], row['success_se'], True)} | {labels} |"
         )
+    if other:
+        lines += ["", _other_settings_note(other, wanted)]
     lines += _final_models_markdown(table, specs)
     lines += ["", f"![learning curves]({figure})", "", "## The paper's claims, here", ""]
     claims = check_claims(table)

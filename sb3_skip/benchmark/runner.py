@@ -71,6 +71,11 @@ def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
     reward, since the zoo reads the Monitor that sits under every wrapper, also in preference runs).
     """
     zoo_dir = _zoo_run_folder(run_dir, spec)
+    return {"zoo_dir": str(zoo_dir.relative_to(run_dir)), **read_curves(zoo_dir, spec), "labels_used": _labels_used(run_dir, spec)}
+
+
+def read_curves(zoo_dir: Path, spec: RunSpec) -> dict[str, Any]:
+    """A zoo run folder's evaluation and training curves and its final numbers (see :func:`read_run`)."""
     scale = METHODS[spec.method].steps_per_agent_step
     evaluation: dict[str, list[float]] = {"env_steps": [], "subtasks": [], "success": []}
     path = zoo_dir / "evaluations.npz"
@@ -86,13 +91,11 @@ def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
     last = evaluation["subtasks"][-3:]
     last_success = evaluation["success"][-3:]
     return {
-        "zoo_dir": str(zoo_dir.relative_to(run_dir)),
         "eval": evaluation,
         "train": training,
         "final_subtasks": float(np.mean(last)) if last else None,
         "final_success": float(np.mean(last_success)) if last_success else None,
         "best_success": max(evaluation["success"]) if evaluation["success"] else None,
-        "labels_used": _labels_used(run_dir, spec),
     }
 
 
