@@ -7,8 +7,17 @@ from setuptools import find_packages, setup
 with open(os.path.join(os.path.dirname(__file__), "sb3_skip", "version.txt")) as f:
     __version__ = f.read().strip()
 
-with open(os.path.join(os.path.dirname(__file__), "README.md"), encoding="utf-8") as f:
-    long_description = f.read()
+# A short description for the package index; the README is the repository's guide.
+long_description = """
+# sb3-skip
+
+Skill Preferences (SkiP; Wang et al., CoRL 2021) for Stable-Baselines3: robot skills and rewards learned from
+human feedback on the Franka kitchen. Skill extraction from a noisy offline dataset weighted by a teacher's
+trajectory labels; a Gymnasium skill env and prior-regularised SAC acting in skill space, trained through RL Zoo;
+a reward learned from preferences (an SB3 wrapper and callback); a labelling web app; the paper's baselines and a
+benchmark grid. Install the CPU build of torch first (`pip install torch==2.13.0`), then this package;
+`sb3-skip quickstart` runs SkiP end to end.
+"""
 
 setup(
     name="sb3_skip",
