@@ -1,6 +1,7 @@
 """Scripted-expert success rates: each single subtask and random 4-subtask demonstrations.
 
 Usage: python benchmarks/bench_experts.py [--seeds 50] [--noise 0.1] [--workers 2] [--out FILE.json] [--unsmoothed]
+       [--pace steady|brisk]
 
 Every run starts from the kitchen's reset state with a random style (waypoint offsets, speeds,
 pauses, staging points) and Gaussian action noise of the given sigma; a run succeeds when all of
@@ -31,9 +32,9 @@ from sb3_skip.experts import UNSMOOTHED_GAINS, rollout_expert, sample_subtask_se
 _ENV = None
 
 
-def run(job: tuple[str, int, float, bool]) -> dict:
+def run(job: tuple[str, int, float, bool, str]) -> dict:
     global _ENV
-    kind, seed, noise, unsmoothed = job
+    kind, seed, noise, unsmoothed, pace = job
     if _ENV is None:
         _ENV = KitchenTaskEnv(SUBTASKS)
     if kind == "chain4":
@@ -48,6 +49,7 @@ def run(job: tuple[str, int, float, bool]) -> dict:
         max_steps=DEMO_STEPS_PER_SUBTASK * len(subtasks),
         return_clean_actions=True,
         gains=UNSMOOTHED_GAINS if unsmoothed else None,
+        pace=pace,
     )
     arm = clean[:, :7]
     # The step at which the last subtask became done (the demonstration goes on to let go and back off).
@@ -71,14 +73,19 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="write the per-run results as JSON")
     parser.add_argument("--unsmoothed", action="store_true", help="the controller without its smoothing")
+    parser.add_argument(
+        "--pace", default="steady", choices=("steady", "brisk"), help="the expert's pace (sb3-skip collect --pace)"
+    )
     args = parser.parse_args()
-    jobs = [(kind, seed, args.noise, args.unsmoothed) for kind in (*SUBTASKS, "chain4") for seed in range(args.seeds)]
+    jobs = [(kind, seed, args.noise, args.unsmoothed, args.pace) for kind in (*SUBTASKS, "chain4") for seed in range(args.seeds)]
     start = time.perf_counter()
     with mp.get_context("fork").Pool(args.workers) as pool:
         results = pool.map(run, jobs, chunksize=1)
     elapsed = time.perf_counter() - start
     controller = "unsmoothed" if args.unsmoothed else "smoothed"
-    print(f"scripted experts ({controller}), {args.seeds} seeds each, action noise sigma {args.noise}, {elapsed:.0f} s")
+    print(
+        f"scripted experts ({controller}, {args.pace} pace), {args.seeds} seeds each, action noise sigma {args.noise}, {elapsed:.0f} s"
+    )
     print(
         f"{'demonstration':<30} {'success':>9} {'rate':>6} {'median steps':>13} {'median steps to complete':>25}"
         f" {'saturated':>10} {'jumps':>6}"

@@ -70,6 +70,8 @@ def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, 
         "0.03",
         "--ordering",
         "chained",
+        "--pace",
+        "brisk",
     ]
     assert main(argv) == 0
     assert "4 episodes" in capsys.readouterr().out
@@ -79,6 +81,7 @@ def test_cli_collect_writes_a_dataset_that_minari_and_the_loader_read(tmp_path, 
     assert dataset.storage.metadata["expert_max_action"] == 0.9  # the expert's smoothing is recorded
     assert dataset.storage.metadata["demo_action_noise"] == 0.03  # the fidelity benchmark reads it
     assert dataset.storage.metadata["subtask_ordering"] == "chained"
+    assert dataset.storage.metadata["expert_pace"] == "brisk"
     assert dataset.storage.metadata["successor_weights"]["microwave"] == {"kettle": 5.0}
     loaded = load_offline_dataset(out)
     assert loaded.counts_by_source() == {"expert": 2, "random": 2}
@@ -99,6 +102,8 @@ def test_bad_collection_arguments():
         collect_episodes(n_expert=1, n_random=0, progress=False, demo_noise=-0.1)
     with pytest.raises(ValueError, match="Unknown subtask ordering 'sorted'; choose one of"):
         collect_episodes(n_expert=1, n_random=0, progress=False, ordering="sorted")
+    with pytest.raises(ValueError, match="Unknown expert pace 'fast'"):
+        collect_episodes(n_expert=1, n_random=0, progress=False, pace="fast")
 
 
 def test_the_demonstrations_noise_is_the_one_asked_for():

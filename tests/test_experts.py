@@ -82,6 +82,23 @@ def test_chained_demonstration_completes_in_order(env):
     assert len(record.observations) == len(record.actions) + 1 == len(record.qpos)
 
 
+def test_a_brisk_pace_does_task_kb_within_its_horizon(env):
+    # Steady: the rest posture before the burner; kettle -> bottom burner takes longer than kb's 200 steps.
+    # Brisk goes straight on, and both subtasks count within the horizon.
+    from sb3_skip.benchmark.fidelity import first_done_step
+
+    subtasks = ["kettle", "bottom burner"]
+    steady = rollout_expert(env, subtasks, seed=7003, action_noise=0.05)
+    brisk = rollout_expert(env, subtasks, seed=7003, action_noise=0.05, pace="brisk")
+    assert steady.subtasks_completed[:2] == brisk.subtasks_completed[:2] == subtasks
+    assert first_done_step(steady, "bottom burner") > 200 >= first_done_step(brisk, "bottom burner")
+    # The same demonstration until the kettle's recipe ends: the pace acts between subtasks only.
+    n = first_done_step(steady, "kettle")
+    np.testing.assert_array_equal(steady.actions[:n], brisk.actions[:n])
+    with pytest.raises(ValueError, match="Unknown pace 'fast'"):
+        rollout_expert(env, subtasks, seed=0, pace="fast")
+
+
 def test_styles_make_demonstrations_differ(env):
     plain = rollout_expert(env, ["slide cabinet"], seed=0, style=ExpertStyle())
     styled = rollout_expert(env, ["slide cabinet"], seed=5)

@@ -124,6 +124,15 @@ def _add_collect(subparsers: argparse._SubParsersAction) -> None:
         "subtask's successor in the evaluation tasks is 5 times as likely as each other one "
         "(sb3_skip.experts.expert.CHAINED_SUCCESSOR_WEIGHTS)",
     )
+    parser.add_argument(
+        "--pace",
+        choices=("steady", "brisk"),
+        default="steady",
+        metavar="PACE",
+        help="how the expert goes from one subtask to the next: steady returns the arm to its rest posture "
+        "before every subtask; brisk only before the doors (whose approaches need it), so chained subtasks fit "
+        "the evaluation tasks' horizons (sb3_skip.experts.motion.PACES)",
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     parser.set_defaults(func=_run_collect)
 
@@ -140,6 +149,7 @@ def _run_collect(args: argparse.Namespace) -> int:
         seed=args.seed,
         overwrite=args.overwrite,
         ordering=args.ordering,
+        pace=args.pace,
         **({"demo_noise": args.demo_noise} if "demo_noise" in args else {}),
     )
     metadata = read_metadata(path)

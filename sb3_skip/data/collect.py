@@ -53,6 +53,7 @@ def expert_episode(
     lengths: Sequence[int] = (3, 4),
     action_noise: float = DEMO_ACTION_NOISE,
     ordering: str = "uniform",
+    pace: str = "steady",
 ) -> EpisodeRecord | None:
     """One completed scripted demonstration of a random ordered combination of subtasks.
 
@@ -62,6 +63,7 @@ def expert_episode(
     :param action_noise: standard deviation of the Gaussian noise added to the expert's actions
     :param ordering: how the subtasks after the first are ordered, a key of
         :data:`~sb3_skip.experts.expert.SUBTASK_ORDERINGS`
+    :param pace: how the expert goes from one subtask to the next (:data:`~sb3_skip.experts.motion.PACES`)
     :return: the first attempt that completed all its subtasks, or ``None``
     """
     from sb3_skip.experts import SUBTASK_ORDERINGS, rollout_expert, sample_subtask_sequence
@@ -78,6 +80,7 @@ def expert_episode(
             episode_seed,
             action_noise=action_noise,
             max_steps=DEMO_STEPS_PER_SUBTASK * len(subtasks),
+            pace=pace,
         )
         if all(name in record.subtasks_completed for name in subtasks):
             return record
@@ -104,9 +107,9 @@ def random_episode(seed: int, index: int, start_qpos: np.ndarray, steps: int | N
     return recorder.record("random", episode_seed)
 
 
-def _expert_job(args: tuple[int, int, float, str]) -> tuple[int, EpisodeRecord | None]:
-    seed, index, action_noise, ordering = args
-    return index, expert_episode(seed, index, action_noise=action_noise, ordering=ordering)
+def _expert_job(args: tuple[int, int, float, str, str]) -> tuple[int, EpisodeRecord | None]:
+    seed, index, action_noise, ordering, pace = args
+    return index, expert_episode(seed, index, action_noise=action_noise, ordering=ordering, pace=pace)
 
 
 def _random_job(args: tuple[int, int, np.ndarray]) -> tuple[int, EpisodeRecord]:
@@ -139,6 +142,7 @@ def collect_episodes(
     progress: bool = True,
     demo_noise: float = DEMO_ACTION_NOISE,
     ordering: str = "uniform",
+    pace: str = "steady",
 ) -> list[EpisodeRecord]:
     """Generate the expert demonstrations, then the random trajectories started from their states.
 
@@ -150,12 +154,17 @@ def collect_episodes(
     :param demo_noise: standard deviation of the action noise in the expert demonstrations
     :param ordering: how each demonstration orders its subtasks after the first: ``uniform``, or
         ``chained`` (:data:`~sb3_skip.experts.expert.CHAINED_SUCCESSOR_WEIGHTS`)
+    :param pace: how the expert goes from one subtask to the next: ``steady`` or ``brisk``
+        (:data:`~sb3_skip.experts.motion.PACES`)
     :return: expert episodes first, then random ones, each in index order
     """
     from sb3_skip.experts import SUBTASK_ORDERINGS
+    from sb3_skip.experts.motion import PACES
 
     if ordering not in SUBTASK_ORDERINGS:
         raise ValueError(f"Unknown subtask ordering {ordering!r}; choose one of {sorted(SUBTASK_ORDERINGS)}.")
+    if pace not in PACES:
+        raise ValueError(f"Unknown expert pace {pace!r}; choose one of {list(PACES)}.")
     if not (math.isfinite(demo_noise) and 0 <= demo_noise <= 1):
         raise ValueError(f"The demonstrations' action noise must be a standard deviation in [0, 1], got {demo_noise}.")
     if n_expert < 1 and n_random > 0:
@@ -163,7 +172,7 @@ def collect_episodes(
     if n_expert < 0 or n_random < 0 or workers < 1:
         raise ValueError(f"Counts must be >= 0 and workers >= 1, got expert={n_expert}, random={n_random}, workers={workers}.")
     experts = _run_jobs(
-        _expert_job, [(seed, i, demo_noise, ordering) for i in range(n_expert)], workers, "expert demos", progress
+        _expert_job, [(seed, i, demo_noise, ordering, pace) for i in range(n_expert)], workers, "expert demos", progress
     )
     failed = [i for i, record in experts.items() if record is None]
     if failed:
@@ -190,6 +199,7 @@ def collect_dataset(
     progress: bool = True,
     demo_noise: float = DEMO_ACTION_NOISE,
     ordering: str = "uniform",
+    pace: str = "steady",
 ) -> Path:
     """Collect the noisy offline dataset and write it as a local Minari dataset.
 
@@ -204,6 +214,8 @@ def collect_dataset(
         the metadata as ``demo_action_noise``; the fidelity benchmark's demonstrations use it)
     :param ordering: how each demonstration orders its subtasks after the first (``uniform`` or
         ``chained``; recorded in the metadata as ``subtask_ordering``)
+    :param pace: how the expert goes from one subtask to the next (``steady`` or ``brisk``; recorded in
+        the metadata as ``expert_pace``)
     :return: the dataset folder
     """
     from sb3_skip.data.dataset import dataset_id_from_path, write_dataset
@@ -215,7 +227,14 @@ def collect_dataset(
         raise FileExistsError(f"{out} already exists; pass --overwrite to replace it.")
     # collect_episodes checks the noise and the ordering before it starts.
     records = collect_episodes(
-        n_expert, n_random, workers=workers, seed=seed, progress=progress, demo_noise=demo_noise, ordering=ordering
+        n_expert,
+        n_random,
+        workers=workers,
+        seed=seed,
+        progress=progress,
+        demo_noise=demo_noise,
+        ordering=ordering,
+        pace=pace,
     )
     metadata = {
         "n_expert": n_expert,
@@ -223,6 +242,7 @@ def collect_dataset(
         "seed": seed,
         "demo_action_noise": demo_noise,
         "subtask_ordering": ordering,
+        "expert_pace": pace,
         "successor_weights": SUBTASK_ORDERINGS[ordering] or {},
         "random_episode_steps": RANDOM_EPISODE_STEPS,
         # The expert's smoothing decides how imitable the demonstrations are (None: unsmoothed).

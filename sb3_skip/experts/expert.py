@@ -168,6 +168,8 @@ class ScriptedExpert:
     :param gains: the arm controller's gains; ``None`` uses the defaults (smoothed, unsaturated
         commands), :data:`~sb3_skip.experts.ik.UNSMOOTHED_GAINS` the unsmoothed controller (full speed
         at once, entry-wise clip; docs/design.md section 2)
+    :param pace: how it goes from one subtask to the next, a key of :data:`~sb3_skip.experts.motion.PACES`
+        (``steady``: the rest posture before every subtask; ``brisk``: only where an approach needs it)
     """
 
     def __init__(
@@ -178,13 +180,14 @@ class ScriptedExpert:
         style: ExpertStyle | None = None,
         action_noise: float = 0.0,
         gains: ControllerGains | None = None,
+        pace: str = "steady",
     ):
         kitchen = env.unwrapped
         self.subtasks = list(validate_subtasks(subtasks))
         self.rng = rng
         self.style = ExpertStyle.sample(rng) if style is None else style
         self.action_noise = action_noise
-        self.ctx = MotionContext(kitchen.model, kitchen.data, kitchen.robot_env.dt, rng, self.style, gains)
+        self.ctx = MotionContext(kitchen.model, kitchen.data, kitchen.robot_env.dt, rng, self.style, gains, pace)
         self.failed: str | None = None
         self._actions = self._plan()
 
@@ -217,6 +220,7 @@ def rollout_expert(
     max_steps: int = 600,
     return_clean_actions: bool = False,
     gains: ControllerGains | None = None,
+    pace: str = "steady",
 ) -> EpisodeRecord | tuple[EpisodeRecord, np.ndarray]:
     """Run a scripted demonstration from the env's reset state and record it.
 
@@ -229,11 +233,12 @@ def rollout_expert(
     :param return_clean_actions: also return the expert's actions before the noise, shape (T, 9)
         (the recorded, executed actions are unchanged)
     :param gains: the arm controller's gains (see :class:`ScriptedExpert`)
+    :param pace: ``steady`` or ``brisk`` (see :class:`ScriptedExpert`)
     :return: the episode; ``subtasks_completed`` lists what became done, in order
     """
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise, gains=gains)
+    expert = ScriptedExpert(env, subtasks, rng, style=style, action_noise=action_noise, gains=gains, pace=pace)
     recorder = EpisodeRecorder(obs, env.unwrapped.data)
     clean = []
     for _ in range(max_steps):

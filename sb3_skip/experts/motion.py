@@ -52,6 +52,16 @@ class ExpertStyle:
         )
 
 
+#: How a demonstration goes from one subtask to the next (``ScriptedExpert(pace=...)``):
+#: ``steady`` returns the arm to its rest posture before every subtask; ``brisk`` only before the
+#: subtasks whose approach needs it, and ends a knob's descent sooner, so that chained subtasks follow
+#: at about the pace of the kitchen's evaluation horizons (docs/design.md section 2).
+PACES = {
+    "steady": "the rest posture before every subtask",
+    "brisk": "the rest posture only where an approach needs it; shorter knob descents",
+}
+
+
 class MotionContext:
     """Reads the kitchen state and provides motion primitives to subtask recipes.
 
@@ -61,6 +71,7 @@ class MotionContext:
     :param rng: random generator for the style's offsets and pauses
     :param style: the demonstration's style
     :param gains: the arm controller's gains (default: :class:`~sb3_skip.experts.ik.ControllerGains`)
+    :param pace: a key of :data:`PACES`: how the recipes go from one subtask to the next
     """
 
     #: Free-space speed cap (m / step) before the style's scale.
@@ -74,11 +85,15 @@ class MotionContext:
         rng: np.random.Generator,
         style: ExpertStyle,
         gains: ControllerGains | None = None,
+        pace: str = "steady",
     ):
+        if pace not in PACES:
+            raise ValueError(f"Unknown pace {pace!r}; valid: {list(PACES)}.")
         self.model = model
         self.data = data
         self.rng = rng
         self.style = style
+        self.pace = pace
         self.arm = ArmController(model, data, dt, gains)
 
     # ---- reading the scene -------------------------------------------------------------

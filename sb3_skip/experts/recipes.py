@@ -30,16 +30,21 @@ def _grip_state(ctx: MotionContext) -> float:
     return OPEN if ctx.data.qpos[7] > 0.02 else CLOSE
 
 
-def retreat(ctx: MotionContext, max_y: float = SAFE_Y) -> Actions:
-    """Back away from the furniture (toward the robot) before travelling to the next object."""
+def retreat(ctx: MotionContext, max_y: float = SAFE_Y, needs_rest: bool = False) -> Actions:
+    """Back away from the furniture (toward the robot) before travelling to the next object.
+
+    :param needs_rest: the next approach needs the arm's rest posture (the brisk pace skips the
+        return to it otherwise; the steady pace always returns)
+    """
     pos = ctx.arm.position
     if pos[1] > max_y:
         target = np.array([pos[0], max_y, max(pos[2], 1.75)])
         yield from ctx.move(target, ctx.arm.rotation, _grip_state(ctx), tol=0.03, rot_tol=0.5, timeout=20)
     # Redundant IK keeps whatever arm posture the last subtask ended in; from a twisted one the
-    # next approach can stall at joint limits, so return to the rest posture first.
+    # microwave's and the hinge door's approaches can stall at joint limits, so return to the rest
+    # posture first. The other approaches reach their objects from any posture the recipes leave.
     rest = ctx.arm.REST_POSTURE
-    if np.max(np.abs(ctx.data.qpos[:7] - rest)) > HOME_TOLERANCE:
+    if (needs_rest or ctx.pace == "steady") and np.max(np.abs(ctx.data.qpos[:7] - rest)) > HOME_TOLERANCE:
         yield from ctx.go_to_posture(rest, _grip_state(ctx))
     return True
 
@@ -78,9 +83,11 @@ def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float, turn: floa
     grasp_rot = frame(approach, np.array([1.0, 0.0, 0.0]))
     knob = ctx.site(site)
     yield from ctx.approach(knob - 0.12 * approach, grasp_rot, OPEN)
+    # The bar stops the fingers short of the target, so the descent ends by its timeout; at the
+    # brisk pace after 10 steps (0.1 m at 0.02 m / step), at the steady one after 20.
+    descent = 10 if ctx.pace == "brisk" else 20
     for _ in range(3):
-        # The bar stops the fingers short of the target: the move ends by its timeout.
-        yield from ctx.move(knob - 0.02 * approach, grasp_rot, OPEN, speed=0.02, tol=0.006, timeout=20)
+        yield from ctx.move(knob - 0.02 * approach, grasp_rot, OPEN, speed=0.02, tol=0.006, timeout=descent)
         yield from ctx.hold(3, CLOSE)
         grasp = ctx.arm.position
         turned = rot_axis(np.array([0.0, 1.0, 0.0]), turn) @ grasp_rot
@@ -130,7 +137,7 @@ def _door(
     def approach() -> np.ndarray:
         return grasp_rot()[:, 2]
 
-    yield from retreat(ctx)
+    yield from retreat(ctx, needs_rest=True)
     handle = ctx.site(handle_site)
     yield from ctx.approach(handle - 0.12 * approach(), grasp_rot(), OPEN)
     hinge = ctx.body(hinge_body)
