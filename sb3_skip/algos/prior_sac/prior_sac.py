@@ -15,6 +15,16 @@ weighs about ``alpha / (1 - gamma)`` = 100 alpha per nat and skill, for as long 
 on a task whose first subtask does not end the episode (kb), a few tenths of a nat more per skill
 after one subtask than after another outweigh the task reward of 1 for doing it.
 
+``time_limits_as_terminals=True`` stores a time-limit truncation as a terminal, as SPiRL's and SkiP's
+samplers do (their target is ``r + (1 - done) gamma V'`` with ``done`` forced at the rollout's limit);
+SB3's default bootstraps through it. The kitchen's observation holds no clock, so a terminal at the
+limit is not Markov: the same state is worth its remaining rewards early in an episode and nothing
+at its last step, and the critic learns their average. What it buys: every cost per skill (the
+divergence in the target, the preference reward's offset of -1) is summed over the skills left in the
+episode (at most 20-28), not over an endless future (``1 / (1 - gamma)`` = 100 skills), so the values
+stay on the scale of the task's reward and an early success is worth the skills it saves. Either
+way is a setting; ``sac.yml`` chooses by the task suite (docs/design.md section 6).
+
 SPiRL's prior is one Gaussian, and D is its analytic KL to the actor's. A mixture prior (skills
 extracted with ``--prior-components K``, :class:`~sb3_skip.skills.model.MixturePrior`) has a mode
 per way to go on from a state, where one Gaussian sits between them; D is then estimated at the
