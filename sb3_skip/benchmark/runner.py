@@ -71,7 +71,11 @@ def read_run(run_dir: Path, spec: RunSpec) -> dict[str, Any]:
     reward, since the zoo reads the Monitor that sits under every wrapper, also in preference runs).
     """
     zoo_dir = _zoo_run_folder(run_dir, spec)
-    return {"zoo_dir": str(zoo_dir.relative_to(run_dir)), **read_curves(zoo_dir, spec), "labels_used": _labels_used(run_dir, spec)}
+    return {
+        "zoo_dir": str(zoo_dir.relative_to(run_dir)),
+        **read_curves(zoo_dir, spec),
+        "labels_used": _labels_used(run_dir, spec),
+    }
 
 
 def read_curves(zoo_dir: Path, spec: RunSpec) -> dict[str, Any]:
