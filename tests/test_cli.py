@@ -20,6 +20,7 @@ DEFAULTS = {
     "seed": 0,
     "overwrite": False,
     "ordering": "uniform",
+    "pace": "steady",
 }
 
 
@@ -40,10 +41,17 @@ def fake_collect(monkeypatch, tmp_path):
     """Stand-in for sb3_skip.data.collect: records its arguments and writes a two-episode dataset."""
     calls = []
 
-    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite, ordering, demo_noise=None):
+    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite, ordering, pace, demo_noise=None):
         calls.append(
             dict(
-                n_expert=n_expert, n_random=n_random, out=out, workers=workers, seed=seed, overwrite=overwrite, ordering=ordering
+                n_expert=n_expert,
+                n_random=n_random,
+                out=out,
+                workers=workers,
+                seed=seed,
+                overwrite=overwrite,
+                ordering=ordering,
+                pace=pace,
             )
             | ({} if demo_noise is None else {"demo_noise": demo_noise})
         )
@@ -95,11 +103,18 @@ def test_collect_defaults_and_summary(fake_collect, capsys):
 def test_collect_forwards_its_arguments(fake_collect):
     argv = ["collect", "--expert", "3", "--random", "4", "--out", "d/x-v1", "--workers", "1", "--seed", "7", "--overwrite"]
     assert main(argv) == 0
-    assert fake_collect == [dict(n_expert=3, n_random=4, out="d/x-v1", workers=1, seed=7, overwrite=True, ordering="uniform")]
+    assert fake_collect == [
+        dict(n_expert=3, n_random=4, out="d/x-v1", workers=1, seed=7, overwrite=True, ordering="uniform", pace="steady")
+    ]
     assert main(["collect", "--out", "d/y-v1", "--demo-noise", "0.03", "--ordering", "chained"]) == 0
     assert fake_collect[-1]["demo_noise"] == 0.03 and fake_collect[-1]["ordering"] == "chained"
-    # The CLI spells the orderings out (importing the experts would slow --help): every one is accepted.
+    # The CLI spells the orderings and paces out (importing the experts would slow --help): every one is accepted.
     from sb3_skip.experts import SUBTASK_ORDERINGS
+    from sb3_skip.experts.motion import PACES
+
+    for i, pace in enumerate(PACES):
+        assert main(["collect", "--out", f"d/p{i}-v1", "--pace", pace]) == 0
+        assert fake_collect[-1]["pace"] == pace
 
     for i, ordering in enumerate(SUBTASK_ORDERINGS):
         assert main(["collect", "--out", f"d/o{i}-v1", "--ordering", ordering]) == 0
