@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         "zoo_dir": ".",
         **read_curves(folder, spec),
         "labels_used": args.labels,
-        "wall_s": 0.0,
+        "wall_s": None,  # not measured by the store (the run's own folder may say)
         "cpu_s": None,
     }
     final = final_model(args.final_json, args.final, args.final_episodes)

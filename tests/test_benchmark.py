@@ -291,6 +291,7 @@ def test_a_run_made_by_hand_is_recorded_and_reported_with_its_own_settings(tmp_p
     assert sorted(p.name for p in kept.iterdir()) == ["0.monitor.csv", "evaluations.npz", "result.json", "spec.json"]
     result = json.loads((kept / "result.json").read_text())
     assert result["eval"]["env_steps"] == [10_000, 20_000] and result["labels_used"] == 64
+    assert result["wall_s"] is None  # not measured here: no made-up time
     assert result["final_model"]["stochastic"]["mean_subtasks"] == 0.9
     text = write_report(store, PROFILES["suite"], build_grid(PROFILES["suite"]), ["sb3-skip benchmark"]).read_text()
     assert "Measured with other settings than this grid's (1 runs" in text and "skip__k__seed0 (env_steps 20000)" in text

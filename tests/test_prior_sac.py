@@ -97,6 +97,14 @@ def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
     assert model.log_alpha.item() > 0.0  # started at log(1) = 0; divergence > target raises alpha
 
 
+def _mean_critic_value(model, n: int = 60) -> float:
+    """Mean over the buffer's first ``n`` transitions of the smaller critic's Q(s, a)."""
+    obs = th.as_tensor(model.replay_buffer.observations[:n, 0], dtype=th.float32)
+    actions = th.as_tensor(model.replay_buffer.actions[:n, 0], dtype=th.float32)
+    with th.no_grad():
+        return float(th.min(th.cat(model.critic(obs, actions), dim=1), dim=1).values.mean())
+
+
 def _critic_after_idle_updates(skills, divergence_in_target: bool) -> float:
     """Mean Q over the buffer after critic updates on transitions that earn 0 and never end."""
     model = _model(
@@ -115,10 +123,7 @@ def _critic_after_idle_updates(skills, divergence_in_target: bool) -> float:
     model.replay_buffer.rewards[:] = 0.0
     model.replay_buffer.dones[:] = 0.0
     model.train(gradient_steps=1000, batch_size=32)
-    obs = th.as_tensor(model.replay_buffer.observations[:60, 0], dtype=th.float32)
-    actions = th.as_tensor(model.replay_buffer.actions[:60, 0], dtype=th.float32)
-    with th.no_grad():
-        return float(th.min(th.cat(model.critic(obs, actions), dim=1), dim=1).values.mean())
+    return _mean_critic_value(model)
 
 
 def test_the_divergence_can_be_left_out_of_the_critic_s_target(skills, tmp_path):
@@ -171,10 +176,7 @@ def _critic_of_costly_steps(skills, time_limits_as_terminals: bool) -> float:
     model.learn(total_timesteps=60)
     model.replay_buffer.rewards[:] = -1.0
     model.train(gradient_steps=1000, batch_size=32)
-    obs = th.as_tensor(model.replay_buffer.observations[:60, 0], dtype=th.float32)
-    actions = th.as_tensor(model.replay_buffer.actions[:60, 0], dtype=th.float32)
-    with th.no_grad():
-        return float(th.min(th.cat(model.critic(obs, actions), dim=1), dim=1).values.mean())
+    return _mean_critic_value(model)
 
 
 def test_with_terminal_time_limits_the_critic_is_bounded_by_the_skills_left(skills):

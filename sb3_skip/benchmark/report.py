@@ -51,7 +51,7 @@ def run_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "labels_used": r.get("labels_used"),
                 **_final_model_columns(r.get("final_model")),
                 "train_episodes": len(r["train"]["env_steps"]),
-                "wall_min": round(r["wall_s"] / 60, 1),
+                "wall_min": None if r.get("wall_s") is None else round(r["wall_s"] / 60, 1),
                 "cpu_min": None if r.get("cpu_s") is None else round(r["cpu_s"] / 60, 1),
             }
         )
@@ -239,14 +239,13 @@ def _fmt(mean: float, se: float, percent: bool = False) -> str:
     return f"{mean:.2f} +- {se:.2f}"
 
 
-def _other_settings_note(other: list[dict[str, Any]], wanted: dict[str, dict[str, Any]]) -> str:
-    """Which runs of the store were measured with other settings than the grid's (each shown with its own)."""
+def _other_settings_note(other: list[tuple[RunSpec, dict[str, Any]]]) -> str:
+    """Which runs of the store were measured with other settings than the grid's: ``(stored spec, grid's spec)``."""
     parts = []
-    for r in other:
-        spec = RunSpec.from_dict(r["spec"]).to_dict()
-        grid = wanted[RunSpec.from_dict(r["spec"]).run_id]
-        changed = ", ".join(f"{k} {spec[k]}" for k in spec if spec[k] != grid[k])
-        parts.append(f"{r['run_id'] if 'run_id' in r else RunSpec.from_dict(r['spec']).run_id} ({changed})")
+    for spec, grid in other:
+        stored = spec.to_dict()
+        changed = ", ".join(f"{k} {stored[k]}" for k in stored if stored[k] != grid[k])
+        parts.append(f"{spec.run_id} ({changed})")
     return (
         f"Measured with other settings than this grid's ({len(other)} runs, each counted with its own): "
         + "; ".join(parts)
@@ -291,8 +290,9 @@ def results_markdown(
     """The text of ``docs/results.md`` for the finished ``results`` of the grid ``specs``."""
     table = aggregate(results)
     wanted = {s.run_id: s.to_dict() for s in specs}
-    other = [r for r in results if RunSpec.from_dict(r["spec"]).to_dict() != wanted.get(RunSpec.from_dict(r["spec"]).run_id)]
-    done = {RunSpec.from_dict(r["spec"]).run_id for r in results}
+    stored = [RunSpec.from_dict(r["spec"]) for r in results]
+    other = [(spec, wanted[spec.run_id]) for spec in stored if spec.to_dict() != wanted.get(spec.run_id)]
+    done = {spec.run_id for spec in stored}
     missing = [s.run_id for s in specs if s.run_id not in done]
     grid = {
         "methods": list(dict.fromkeys(s.method for s in specs)),
@@ -334,7 +334,7 @@ def results_markdown(
             f"{_fmt(row['subtasks'], row['subtasks_se'])} | {_fmt(row['success'], row['success_se'], True)} | {labels} |"
         )
     if other:
-        lines += ["", _other_settings_note(other, wanted)]
+        lines += ["", _other_settings_note(other)]
     lines += _final_models_markdown(table, specs)
     lines += ["", f"![learning curves]({figure})", "", "## The paper's claims, here", ""]
     claims = check_claims(table)
