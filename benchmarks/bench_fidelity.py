@@ -3,7 +3,8 @@
 Usage:
   python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
       [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--action-noise X] [--workers 2] \
-      [--skip-demos K] [--episode-seed S] [--refine-steps K] [--out fidelity.json] [--merge EARLIER.json ...]
+      [--skip-demos K] [--episode-seed S] [--refine-steps K] [--pace steady|brisk] [--out fidelity.json] \
+      [--merge EARLIER.json ...]
 
 ``--merge`` prints earlier ``--out`` files' checkpoints beside the new ones (demonstration seeds and
 episode seeds are fixed, so a checkpoint's numbers do not depend on the invocation).
@@ -20,7 +21,8 @@ either kind merge.
 
 For each of the seven subtasks, ``--demos`` fresh scripted demonstrations (seeds no collection
 uses; checked against ``--dataset`` when given) with the dataset's action noise (its metadata's
-``demo_action_noise``; ``--action-noise`` overrides it, and without ``--dataset`` it is 0.05):
+``demo_action_noise``; ``--action-noise`` overrides it, and without ``--dataset`` it is 0.05), at the
+pace of the dataset's expert (its metadata's ``expert_pace``; ``--pace`` overrides it; else steady):
 (a) posterior replay from the start state: share of demonstrations whose subtask the replay completes;
 (b) one skill from each recorded window start state: end-effector error and gripper-opening error
     at the window's end, median and 90th percentile, in cm; beside it, for reference, the expert's
@@ -47,6 +49,7 @@ from sb3_skip.benchmark import fidelity  # noqa: E402
 from sb3_skip.common.arguments import add_action_noise_argument  # noqa: E402
 from sb3_skip.data.collect import DEMO_ACTION_NOISE  # noqa: E402
 from sb3_skip.envs.kitchen import SUBTASKS, TASKS, KitchenTaskEnv  # noqa: E402
+from sb3_skip.experts.motion import PACES  # noqa: E402
 from sb3_skip.skills import SkillCheckpoint  # noqa: E402
 from sb3_skip.skills.execution import SkillDecoder  # noqa: E402
 
@@ -63,18 +66,18 @@ def _decoder(path: str) -> SkillDecoder:
     return _CACHE[path]
 
 
-def _subtask_job(job: tuple[str, str, str, int, float, int, int]) -> dict:
-    name, path, subtask, demos, noise, skip, refine_steps = job
+def _subtask_job(job: tuple[str, str, str, int, float, int, int, str]) -> dict:
+    name, path, subtask, demos, noise, skip, refine_steps, pace = job
     th.set_num_threads(1)
     env = KitchenTaskEnv(SUBTASKS)
-    demonstrations = fidelity.fresh_demonstrations(env, subtask, demos, action_noise=noise, skip=skip)
+    demonstrations = fidelity.fresh_demonstrations(env, subtask, demos, action_noise=noise, skip=skip, pace=pace)
     result = fidelity.subtask_fidelity(_decoder(path), subtask, demonstrations, env, refine_steps)
     return {"name": name, **result.summary()}
 
 
-def _floor_job(job: tuple[str, int, float, int]) -> dict:
-    subtask, demos, noise, skip = job
-    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos, action_noise=noise, skip=skip)
+def _floor_job(job: tuple[str, int, float, int, str]) -> dict:
+    subtask, demos, noise, skip, pace = job
+    by_demo = fidelity.noise_floor_errors(KitchenTaskEnv(SUBTASKS), subtask, demos, action_noise=noise, skip=skip, pace=pace)
     errors = np.concatenate(by_demo)
     return {
         "subtask": subtask,
@@ -99,6 +102,14 @@ def dataset_action_noise(path: str) -> float | None:
     return None if noise is None else float(noise)
 
 
+def dataset_pace(path: str) -> str:
+    """The pace of the dataset's scripted expert as ``sb3-skip collect`` recorded it (datasets
+    collected before the option existed are steady)."""
+    from sb3_skip.data.dataset import read_metadata
+
+    return str(read_metadata(path).get("expert_pace", "steady"))
+
+
 def dataset_seeds(path: str) -> list[int]:
     from sb3_skip.data.dataset import load_offline_dataset
 
@@ -114,14 +125,16 @@ def evaluate_fidelity(
     skip_demos: int = 0,
     episode_seed: int = EPISODE_SEED,
     refine_steps: int = 0,
+    pace: str = "steady",
 ) -> tuple[dict, dict]:
     """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``; and
     the expert's noise floor of (b) by subtask. ``action_noise``: the demonstrations' (the dataset's);
     ``skip_demos``: each subtask's first demonstrations left out; ``episode_seed``: (c)'s first seed;
-    ``refine_steps``: gradient steps refining the posterior means of (a) and (b) (0: none)."""
-    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos, refine_steps) for n, p in skills.items() for s in SUBTASKS]
+    ``refine_steps``: gradient steps refining the posterior means of (a) and (b) (0: none); ``pace``: the
+    demonstrating expert's."""
+    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos, refine_steps, pace) for n, p in skills.items() for s in SUBTASKS]
     task_jobs = [(n, p, t, episodes, episode_seed) for n, p in skills.items() for t in TASK_CODES]
-    floor_jobs = [(s, demos, action_noise, skip_demos) for s in SUBTASKS]
+    floor_jobs = [(s, demos, action_noise, skip_demos, pace) for s in SUBTASKS]
     with mp.get_context("fork").Pool(workers) as pool:
         floor = {row["subtask"]: row for row in pool.map(_floor_job, floor_jobs, chunksize=1)}
         subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
@@ -224,6 +237,12 @@ def main() -> None:
         default=0,
         help="refine each window's posterior mean by K gradient steps on its own objective (0: the network's mean)",
     )
+    parser.add_argument(
+        "--pace",
+        choices=list(PACES),
+        default=None,
+        help="the demonstrating expert's pace (default: --dataset's expert_pace, else steady)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")
     args = parser.parse_args()
@@ -240,6 +259,8 @@ def main() -> None:
         args.action_noise = dataset_action_noise(args.dataset) if args.dataset else DEMO_ACTION_NOISE
         if args.action_noise is None:
             parser.error(f"{args.dataset}'s metadata has no demo_action_noise: give --action-noise.")
+    if args.pace is None:
+        args.pace = dataset_pace(args.dataset) if args.dataset else "steady"
     earlier, floor = {}, None
     for path in args.merge:
         with open(path) as f:
@@ -252,11 +273,13 @@ def main() -> None:
             old.get("action_noise", 0.05),
             old.get("skip_demos", 0),
             old.get("episode_seed", EPISODE_SEED),
+            old.get("pace", "steady"),
         )
-        if settings != (args.demos, args.episodes, args.action_noise, args.skip_demos, args.episode_seed):
+        if settings != (args.demos, args.episodes, args.action_noise, args.skip_demos, args.episode_seed, args.pace):
             parser.error(
                 f"{path} used --demos {settings[0]} --episodes {settings[1]} --action-noise {settings[2]} "
-                f"--skip-demos {settings[3]} --episode-seed {settings[4]}: merge only results of the same settings."
+                f"--skip-demos {settings[3]} --episode-seed {settings[4]} --pace {settings[5]}: "
+                "merge only results of the same settings."
             )
         twice = sorted((set(earlier) | set(skills)) & set(stored["results"]))
         if twice:
@@ -285,13 +308,14 @@ def main() -> None:
             args.skip_demos,
             args.episode_seed,
             args.refine_steps,
+            args.pace,
         )
         if skills
         else ({}, None)
     )
     results, floor = {**earlier, **new}, new_floor or floor
     print(
-        f"{args.demos} fresh demonstrations per subtask (action noise {args.action_noise}"
+        f"{args.demos} fresh {args.pace} demonstrations per subtask (action noise {args.action_noise}"
         + (f"; the first {args.skip_demos} left out" if args.skip_demos else "")
         + f"), {args.episodes} prior episodes per task"
         + (f" (seeds from {args.episode_seed})" if args.episodes else "")

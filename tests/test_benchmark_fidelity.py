@@ -208,3 +208,16 @@ def test_a_pair_argument_is_two_different_kitchen_subtasks():
     for text in ("kettle", "kettle,kettle", "kettle,toaster", "microwave,kettle,bottom burner"):
         with pytest.raises(argparse.ArgumentTypeError, match="two different subtasks"):
             subtask_pair(text)
+
+
+def test_demonstrations_move_at_the_pace_asked(env_and_demo):
+    env, _ = env_and_demo
+    (steady,) = fidelity.fresh_demonstrations(env, "bottom burner", 1)
+    (brisk,) = fidelity.fresh_demonstrations(env, "bottom burner", 1, pace="brisk")
+    # The same seed, the same subtask done; the brisk knob descent is 10 env steps shorter.
+    assert int(steady.seed) == int(brisk.seed) and "bottom burner" in brisk.subtasks_completed
+    assert len(steady.actions) - len(brisk.actions) >= 8
+    (floor,) = fidelity.noise_floor_errors(env, "bottom burner", 1, pace="brisk")
+    assert len(floor) == len(brisk.actions) // 10
+    with pytest.raises(ValueError, match="Unknown pace"):
+        fidelity.fresh_demonstrations(env, "bottom burner", 1, pace="hasty")

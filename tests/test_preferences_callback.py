@@ -217,3 +217,24 @@ def test_the_human_teachers_answers_arrive_through_the_store_without_blocking(tm
     assert len(store.open_queries(task="fake")) == 2 + 6
     stored, learned = _buffer_predictions(model, callback.reward_model)
     np.testing.assert_allclose(stored, learned, atol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_pseudo_labels_draw_their_pool_per_query_and_a_resumed_run_keeps_it(tmp_path):
+    surf = {"pseudo_label_threshold": 0.9, "unlabelled_ratio": 4, "crop": 2}
+    callback = _callback(tmp_path, **surf)
+    model = _agent(tmp_path, buffer_size=500)
+    model.learn(60, callback=callback)  # sessions at 20 and 50
+    assert callback.sessions == 2 and callback.queries_asked > 0
+    assert len(callback.unlabelled) == 4 * callback.queries_asked
+    assert callback.reward_model.version >= 1  # trained with the pool (and crops)
+    resumed = _callback(tmp_path, **surf)
+    resumed.init_callback(_agent(tmp_path, buffer_size=500))
+    assert resumed.resumed
+    for key, value in callback.unlabelled.arrays().items():
+        np.testing.assert_array_equal(resumed.unlabelled.arrays()[key], value)
+    with pytest.raises(ValueError, match="other preference settings"):
+        _callback(tmp_path).init_callback(_agent(tmp_path))  # the same state without SURF's settings
+    with pytest.raises(ValueError, match="would cut every skill transition"):
+        _callback(tmp_path / "other", crop=5)

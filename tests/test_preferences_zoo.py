@@ -75,6 +75,23 @@ def test_preference_options_are_checked(tmp_path, capsys):
         main(["train", "--env", "KitchenMicrowave-v0", "--reward", "preferences", "--teacher", "bob"])
     with pytest.raises(ValueError, match="Unknown preference settings"):
         resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path, {"state_dir": tmp_path, "budget": 3})
+    assert main(["train", "--env", "KitchenMicrowave-v0", "--pseudo-labels", "0.99", "-f", str(tmp_path)]) == 2
+    assert "--pseudo-labels apply only with --reward preferences" in capsys.readouterr().err
+    for flag in (["--pseudo-labels", "0.99"], ["--crop", "2"]):
+        assert main(["train", "--env", "KitchenMicrowave-v0", "--reward", "sparse", *flag, "-f", str(tmp_path)]) == 2
+        assert f"{flag[0]} apply only with --reward preferences" in capsys.readouterr().err
+    surf = _entry(
+        resolve_config(
+            "sac",
+            "KitchenMicrowave-v0",
+            None,
+            tmp_path,
+            {"state_dir": tmp_path / "surf", "pseudo_label_threshold": 0.99, "crop": 2, "first_session": 100},
+        )
+    )
+    callback = surf["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
+    assert (callback["pseudo_label_threshold"], callback["crop"], callback["first_session"]) == (0.99, 2, 100)
+    assert callback["unlabelled_ratio"] == 10 and callback["pseudo_label_weight"] == 1.0  # preferences.yml's
 
 
 def test_teacher_kwargs_reach_the_teacher_over_its_preset(tmp_path, capsys):

@@ -28,7 +28,7 @@ scripts and the tests use them; nothing in extraction or training does):
   the skills' errors compound over the path between the two.
 
 Demonstrations are made fresh with seeds that no dataset collection uses (see
-:func:`fidelity_seeds`), with the dataset's action noise.
+:func:`fidelity_seeds`), with the dataset's action noise and at its expert's pace.
 """
 
 from __future__ import annotations
@@ -71,18 +71,18 @@ def check_seeds_unused(seeds: Sequence[int], dataset_seeds: Sequence[int]) -> No
 
 
 def _completed_demonstrations(
-    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float, skip: int = 0
+    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float, skip: int = 0, pace: str = "steady"
 ) -> list[tuple[EpisodeRecord, np.ndarray]]:
     """The fidelity-seed demonstrations that complete ``subtask``, the ``skip + 1``-th to the
     ``skip + count``-th, each with the expert's noise-free commands (see
-    :func:`~sb3_skip.experts.rollout_expert`)."""
+    :func:`~sb3_skip.experts.rollout_expert`), at the expert's ``pace``."""
     from sb3_skip.experts import rollout_expert
 
     if skip < 0:
         raise ValueError(f"skip must be >= 0 (demonstrations to leave out), got {skip}.")
     demos, wanted = [], skip + count
     for seed in fidelity_seeds(subtask, wanted):
-        demo, clean = rollout_expert(env, [subtask], seed, action_noise=action_noise, return_clean_actions=True)
+        demo, clean = rollout_expert(env, [subtask], seed, action_noise=action_noise, return_clean_actions=True, pace=pace)
         if subtask in demo.subtasks_completed:
             demos.append((demo, clean))
         if len(demos) == wanted:
@@ -91,7 +91,12 @@ def _completed_demonstrations(
 
 
 def fresh_demonstrations(
-    env: KitchenTaskEnv, subtask: str, count: int, action_noise: float = DEMO_ACTION_NOISE, skip: int = 0
+    env: KitchenTaskEnv,
+    subtask: str,
+    count: int,
+    action_noise: float = DEMO_ACTION_NOISE,
+    skip: int = 0,
+    pace: str = "steady",
 ) -> list[EpisodeRecord]:
     """``count`` scripted demonstrations of ``subtask`` from the kitchen's start state that complete it.
 
@@ -101,8 +106,10 @@ def fresh_demonstrations(
     :param action_noise: the dataset's action noise
     :param skip: leave out the first ``skip`` (e.g. those a checkpoint was chosen on), so that
         ``skip=20, count=80`` are the 21st to 100th of ``count=100``
+    :param pace: the expert's pace (:data:`~sb3_skip.experts.motion.PACES`): the dataset's, so that the
+        demonstrations move as the skills' training data did (the paces differ in the knob descents)
     """
-    return [demo for demo, _ in _completed_demonstrations(env, subtask, count, action_noise, skip)]
+    return [demo for demo, _ in _completed_demonstrations(env, subtask, count, action_noise, skip, pace)]
 
 
 def noise_floor_errors(
@@ -112,16 +119,17 @@ def noise_floor_errors(
     horizon: int = 10,
     action_noise: float = DEMO_ACTION_NOISE,
     skip: int = 0,
+    pace: str = "steady",
 ) -> list[np.ndarray]:
     """End-effector errors (metres) of the expert's noise-free commands: per demonstration, one per
     full window.
 
-    The demonstrations are those of :func:`fresh_demonstrations` (same seeds and ``skip``, so the same episodes);
+    The demonstrations are those of :func:`fresh_demonstrations` (same seeds, ``skip`` and ``pace``, so the same episodes);
     from each window's recorded start the expert's actions before the noise are executed open loop
     and the end effector is compared with the demonstration's at the window's end.
     """
     errors = []
-    for demo, clean in _completed_demonstrations(env, subtask, count, action_noise, skip):
+    for demo, clean in _completed_demonstrations(env, subtask, count, action_noise, skip, pace):
         per_window = []
         for start in full_windows(demo, horizon):
             _restore(env, demo, start)
@@ -395,7 +403,7 @@ def chain_seeds(pair: Sequence[str], count: int) -> list[int]:
 
 
 def chained_demonstrations(
-    env: KitchenTaskEnv, pair: Sequence[str], count: int, action_noise: float = DEMO_ACTION_NOISE
+    env: KitchenTaskEnv, pair: Sequence[str], count: int, action_noise: float = DEMO_ACTION_NOISE, pace: str = "steady"
 ) -> list[EpisodeRecord]:
     """``count`` scripted demonstrations of two subtasks in order (``pair``) that complete both.
 
@@ -404,6 +412,7 @@ def chained_demonstrations(
         own (:func:`chain_seeds`), so every checkpoint is measured on the same demonstrations
     :param count: how many completed demonstrations to return
     :param action_noise: the dataset's action noise
+    :param pace: the expert's pace (see :func:`fresh_demonstrations`)
     """
     from sb3_skip.experts import rollout_expert
 
@@ -412,7 +421,7 @@ def chained_demonstrations(
         raise ValueError(f"A pair is two different subtasks, got {list(pair)}.")
     demos: list[EpisodeRecord] = []
     for seed in chain_seeds(pair, 4 * count):
-        demo = rollout_expert(env, list(pair), seed, action_noise=action_noise)
+        demo = rollout_expert(env, list(pair), seed, action_noise=action_noise, pace=pace)
         if list(demo.subtasks_completed[:2]) == list(pair):
             demos.append(demo)
         if len(demos) == count:

@@ -432,6 +432,26 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         "--sampling", choices=("uniform", "disagreement", "entropy"), default=None, help="query selection (default disagreement)"
     )
     prefs.add_argument(
+        "--first-session",
+        type=_non_negative_int,
+        default=None,
+        help="agent steps before the first query session (default: the algorithm's learning_starts; also sparse)",
+    )
+    prefs.add_argument(
+        "--pseudo-labels",
+        type=float,
+        default=None,
+        metavar="THRESHOLD",
+        help="SURF's pseudo-labels: also train on each member's own labels of unlabelled pairs where it is at least "
+        "this confident, in [0.5, 1), e.g. 0.99 (default: none)",
+    )
+    prefs.add_argument(
+        "--crop",
+        type=_non_negative_int,
+        default=None,
+        help="SURF's temporal cropping: cut up to this many skill transitions from each segment in training (default 0)",
+    )
+    prefs.add_argument(
         "--min-answers",
         type=_positive_int,
         default=None,
@@ -465,16 +485,24 @@ def _run_train(args: argparse.Namespace) -> int:
         "query_batch": args.query_batch,
         "session_every": args.session_every,
         "sampling": args.sampling,
+        "first_session": args.first_session,
+        "pseudo_label_threshold": args.pseudo_labels,
+        "crop": args.crop,
         "min_answers": args.min_answers,
         "answer_wait_timeout": args.answer_wait_timeout,
         "state_dir": args.preference_dir,
     }
     given = [name for name, value in options.items() if value is not None]
-    only_preferences = [name for name in given if name in ("teacher_kwargs", "sampling", "min_answers", "answer_wait_timeout")]
+    only_preferences = [
+        name
+        for name in given
+        if name in ("teacher_kwargs", "sampling", "pseudo_label_threshold", "crop", "min_answers", "answer_wait_timeout")
+    ]
     bc = {"dataset": args.bc_dataset, "gradient_steps": args.bc_steps}
     if args.reward == "true" and given or args.reward == "sparse" and only_preferences:
         names = given if args.reward == "true" else only_preferences
-        flags = ", ".join("--" + ("preference-dir" if n == "state_dir" else n.replace("_", "-")) for n in names)
+        flag_names = {"state_dir": "preference-dir", "pseudo_label_threshold": "pseudo-labels"}
+        flags = ", ".join("--" + flag_names.get(n, n.replace("_", "-")) for n in names)
         raise ValueError(f"{flags} apply only with --reward preferences" + (" or sparse." if args.reward == "true" else "."))
     if args.reward == "true":
         train(args.algo, args.env, args.skills, args.extra, bc=bc)

@@ -35,6 +35,7 @@ import os
 import secrets
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,7 @@ from sb3_skip.feedback.teacher import Teacher
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import EpisodeCollector, SegmentBuffer
+from sb3_skip.preferences.semi_supervised import SemiSupervision, UnlabelledPairs
 from sb3_skip.preferences.teachers import TEACHER_NAMES, make_teacher
 
 #: Version of the state file layout.
@@ -156,6 +158,12 @@ class PreferenceCallback(BaseCallback):
     :param answer_wait_timeout: seconds that wait lasts at most (None: until the answers are there);
         training then goes on with whatever arrived
     :param answer_wait_poll: seconds between looks at the store while waiting
+    :param pseudo_label_threshold: SURF's pseudo-labels (:mod:`sb3_skip.preferences.semi_supervised`):
+        a member's least confidence for its label of an unlabelled pair to be trained on; None: none
+    :param pseudo_label_weight: the pseudo-labelled loss's weight
+    :param unlabelled_ratio: unlabelled pairs drawn into the pseudo-label pool per query asked
+    :param unlabelled_batch_ratio: pooled pairs per labelled pair in a reward-model batch
+    :param crop: SURF's temporal cropping: most skill transitions cut from a segment in training (0: none)
     :param verbose: 1 prints a line per session
     """
 
@@ -199,6 +207,11 @@ class PreferenceCallback(BaseCallback):
         min_answers: int = 0,
         answer_wait_timeout: float | None = None,
         answer_wait_poll: float = 1.0,
+        pseudo_label_threshold: float | None = None,
+        pseudo_label_weight: float = 1.0,
+        unlabelled_ratio: int = 10,
+        unlabelled_batch_ratio: int = 1,
+        crop: int = 0,
         verbose: int = 0,
     ):
         super().__init__(verbose)
@@ -228,6 +241,10 @@ class PreferenceCallback(BaseCallback):
             raise ValueError(f"answer_wait_timeout must be >= 0 or None, got {answer_wait_timeout}.")
         if not answer_wait_poll > 0:
             raise ValueError(f"answer_wait_poll must be > 0, got {answer_wait_poll}.")
+        self.semi = SemiSupervision(
+            pseudo_label_threshold, float(pseudo_label_weight), int(unlabelled_ratio), int(unlabelled_batch_ratio), int(crop)
+        )
+        self.semi.check_segment_length(int(segment_length))
         self.answer_poll_every = None if answer_poll_every is None else int(answer_poll_every)
         self.min_answers = int(min_answers)
         self.answer_wait_timeout = None if answer_wait_timeout is None else float(answer_wait_timeout)
@@ -306,6 +323,8 @@ class PreferenceCallback(BaseCallback):
             subtasks = TASKS[subtasks].subtasks
         self.subtasks = tuple(subtasks)
         self._build_learner()
+        #: Pairs nobody is asked about, for SURF's pseudo-labels (filled only when they are on).
+        self.unlabelled = UnlabelledPairs(self.obs_dim, self.skill_dim, self.segment_length)
         self.buffer = SegmentBuffer(self.segment_length, self.max_episodes)
         self.collector = EpisodeCollector(self.training_env.num_envs)
         self.rng = np.random.default_rng(self.seed)
@@ -461,7 +480,12 @@ class PreferenceCallback(BaseCallback):
 
     def _update_reward_model(self) -> None:
         self.last_train = self.reward_model.train(
-            self.labels, self.max_epochs, self.train_batch_size, self.target_accuracy, rng=self.rng
+            self.labels,
+            self.max_epochs,
+            self.train_batch_size,
+            self.target_accuracy,
+            rng=self.rng,
+            **self._semi_supervision(),
         )
         self.reward_model.version += 1
         self.publish_reward_model()
@@ -471,6 +495,15 @@ class PreferenceCallback(BaseCallback):
         self._record("reward_loss", self.last_train.loss)
         self._record("relabelled", relabelled)
         self._record("reward_model_version", self.reward_model.version)
+
+    def _semi_supervision(self) -> dict[str, Any]:
+        """The reward model's SURF arguments (none while neither addition is on)."""
+        if not self.semi.active:
+            return {}
+        pool = self.unlabelled if self.semi.pseudo_labels and len(self.unlabelled) else None
+        # Before the pool has a pair, cropping alone applies.
+        semi = self.semi if pool is not None else replace(self.semi, threshold=None)
+        return {"semi": semi, "unlabelled": pool}
 
     def run_session(self) -> bool:
         """Ask, train, push the model, relabel, log, save. Returns False when it had to wait for episodes."""
@@ -525,6 +558,9 @@ class PreferenceCallback(BaseCallback):
             if label is not None:
                 self._add_label(query.seg0, query.seg1, label)
                 new_labels += 1
+        if self.semi.pseudo_labels and queries:
+            # SURF draws its unlabelled pairs uniformly, as many per query as unlabelled_ratio says.
+            self.unlabelled.add_pairs(self.buffer.sample_pairs(len(queries) * self.semi.unlabelled_ratio, self.rng))
         return len(queries), new_labels
 
     def _add_label(self, seg0, seg1, label: float) -> None:
@@ -578,6 +614,7 @@ class PreferenceCallback(BaseCallback):
             "subtasks": list(self.subtasks),
             **{k: v for k, v in self.model_kwargs.items() if k != "learning_rate"},
             "reward_offset": self.reward_offset,
+            "semi_supervision": self.semi.to_dict(),
         }
 
     def save_state(self) -> None:
@@ -593,6 +630,7 @@ class PreferenceCallback(BaseCallback):
                 "episodes_seen": self.episodes_seen,
             },
             "labels": self.labels.state_dict(),
+            "unlabelled": self.unlabelled.state_dict(),
             "asked": sorted(self.asked),
             "reward_model": self.reward_model.state_dict(include_optimizer=True),
             "rng": self.rng.bit_generator.state,
@@ -605,7 +643,8 @@ class PreferenceCallback(BaseCallback):
         state = torch_load(self.state_path)
         if state.get("format") != STATE_FORMAT:
             raise ValueError(f"{self.state_path} has state format {state.get('format')}, expected {STATE_FORMAT}.")
-        saved, current = state["settings"], self._settings()
+        # A state saved before SURF's settings existed trained without them.
+        saved, current = {"semi_supervision": SemiSupervision().to_dict(), **state["settings"]}, self._settings()
         different = {k: (saved.get(k), v) for k, v in current.items() if saved.get(k) != v}
         if different:
             raise ValueError(
@@ -619,6 +658,8 @@ class PreferenceCallback(BaseCallback):
         self.queries_asked = int(counters["queries_asked"])
         self.episodes_seen = int(counters["episodes_seen"])
         self.labels = type(self.labels).from_state_dict(state["labels"])
+        if "unlabelled" in state:
+            self.unlabelled = UnlabelledPairs.from_state_dict(state["unlabelled"])
         self.asked = set(state["asked"])
         self.reward_model.load_state_dict(state["reward_model"])
         self.rng.bit_generator.state = state["rng"]

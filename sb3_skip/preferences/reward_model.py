@@ -34,6 +34,13 @@ from torch.nn import functional as F
 
 from sb3_skip.common.atomic import atomic_torch_save, torch_load
 from sb3_skip.feedback.preference_store import LABEL_VALUES, check_label  # noqa: F401  (LABEL_VALUES: part of this module's API)
+from sb3_skip.preferences.semi_supervised import (
+    SemiSupervision,
+    UnlabelledPairs,
+    crop_masks,
+    pseudo_label_loss,
+    segment_sums,
+)
 
 #: Rows per forward pass when predicting large batches (a replay buffer).
 PREDICT_CHUNK = 65536
@@ -428,6 +435,8 @@ class RewardEnsemble(LearnedReward):
         batch_size: int = 128,
         target_accuracy: float = 0.97,
         rng: np.random.Generator | None = None,
+        semi: SemiSupervision | None = None,
+        unlabelled: UnlabelledPairs | None = None,
     ) -> TrainResult:
         """Fit the ensemble to all labels: each member sees its own shuffle of them every epoch.
 
@@ -439,28 +448,51 @@ class RewardEnsemble(LearnedReward):
         :param batch_size: pairs per gradient step
         :param target_accuracy: early-stopping accuracy
         :param rng: shuffling randomness (a fixed default when None)
+        :param semi: SURF's pseudo-labels and temporal cropping (:mod:`sb3_skip.preferences.semi_supervised`);
+            None trains on the labels alone, uncropped
+        :param unlabelled: the pool the pseudo-labels are made on (needed when ``semi`` makes them)
         """
         self._check_labels(labels, PreferenceLabels, ("obs_dim", "skill_dim"))
+        semi = semi or SemiSupervision()
+        semi.check_segment_length(labels.segment_length)
+        if semi.pseudo_labels and (unlabelled is None or not len(unlabelled)):
+            raise ValueError("Pseudo-labels need a non-empty pool of unlabelled pairs (`unlabelled`).")
+        rng = rng if rng is not None else np.random.default_rng(0)
         data = {k: th.as_tensor(v, device=self.device) for k, v in labels.arrays().items()}
         decisive = data["labels"] != 0.5
+        pool = {k: th.as_tensor(v, device=self.device) for k, v in unlabelled.arrays().items()} if semi.pseudo_labels else None
+
+        def masks(n: int) -> tuple[th.Tensor, th.Tensor] | None:
+            if not semi.crop:
+                return None
+            mask0, mask1 = crop_masks(n, labels.segment_length, semi.crop, rng)
+            return th.as_tensor(mask0, device=self.device), th.as_tensor(mask1, device=self.device)
+
+        def member_loss(member: nn.Module, rows: th.Tensor) -> tuple[th.Tensor, float]:
+            loss, correct = self._member_loss(data, decisive, member, rows, masks(len(rows)))
+            if pool is not None:
+                pooled = th.as_tensor(rng.integers(0, len(unlabelled), size=len(rows) * semi.batch_ratio), device=self.device)
+                loss = loss + semi.weight * pseudo_label_loss(member, pool, pooled, semi.threshold, masks(len(pooled)))
+            return loss, correct
+
         return self._fit(
-            len(labels),
-            max_epochs,
-            batch_size,
-            target_accuracy,
-            rng,
-            lambda member, rows: self._member_loss(data, decisive, member, rows),
-            float(decisive.sum()) * self.n_members,
+            len(labels), max_epochs, batch_size, target_accuracy, rng, member_loss, float(decisive.sum()) * self.n_members
         )
 
     @staticmethod
     def _member_loss(
-        data: dict[str, th.Tensor], decisive: th.Tensor, member: nn.Module, rows: th.Tensor
+        data: dict[str, th.Tensor],
+        decisive: th.Tensor,
+        member: nn.Module,
+        rows: th.Tensor,
+        masks: tuple[th.Tensor, th.Tensor] | None = None,
     ) -> tuple[th.Tensor, float]:
-        """One member's Bradley-Terry loss on pairs ``rows`` and its correct count on the decisive ones."""
+        """One member's Bradley-Terry loss on pairs ``rows`` (summed over the crops' windows when
+        ``masks`` are given) and its correct count on the decisive ones."""
         x0 = th.cat([data["obs0"][rows], data["skills0"][rows]], dim=-1)
         x1 = th.cat([data["obs1"][rows], data["skills1"][rows]], dim=-1)
-        logits = member(x1).squeeze(-1).sum(-1) - member(x0).squeeze(-1).sum(-1)
+        mask0, mask1 = masks if masks is not None else (None, None)
+        logits = segment_sums(member(x1).squeeze(-1), mask1) - segment_sums(member(x0).squeeze(-1), mask0)
         target = data["labels"][rows]
         with th.no_grad():
             correct = float(((logits > 0).float() == target)[decisive[rows]].sum())

@@ -147,6 +147,11 @@ class SparseRewardCallback(PreferenceCallback):
         "min_answers",
         "answer_wait_timeout",
         "answer_wait_poll",
+        "pseudo_label_threshold",
+        "pseudo_label_weight",
+        "unlabelled_ratio",
+        "unlabelled_batch_ratio",
+        "crop",
     )
 
     def __init__(

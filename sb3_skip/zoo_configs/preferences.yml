@@ -6,7 +6,8 @@
 # `default` applies to every task; `atomic` overrides it for algorithms acting in the atomic action
 # space (no skill env: atomic_sac, flat_sac); a block named after an env id overrides some keys of both.
 # Step counts are agent steps (skill steps: one skill = 10 env steps), like n_timesteps.
-# --label-budget, --query-batch, --session-every and --sampling override the values here.
+# --label-budget, --query-batch, --session-every, --first-session, --sampling, --pseudo-labels and
+# --crop override the values here.
 # `sparse_reward` (below) holds the settings of the sparse-reward ablation, `--reward sparse`.
 
 default:
@@ -35,6 +36,12 @@ default:
   min_answers: 0
   answer_wait_timeout: null
   verbose: 1                # one line per session
+  # SURF (Park et al., ICLR 2022; sb3_skip/preferences/semi_supervised.py), off by default:
+  pseudo_label_threshold: null  # e.g. 0.99: also train on each member's own confident labels of unlabelled pairs
+  pseudo_label_weight: 1.0      # their loss's weight (SURF's lambda_u)
+  unlabelled_ratio: 10          # unlabelled pairs drawn into their pool per query asked (SURF's inv_label_ratio)
+  unlabelled_batch_ratio: 1     # pooled pairs per labelled pair in a training batch (SURF's mu)
+  crop: 0                       # temporal cropping: up to this many skill transitions cut from a segment (e.g. 2)
 
 # The Atomic Preferences (PEBBLE) baseline: agent steps are env steps, so the skill-step counts
 # above are x10; a segment is 50 consecutive atomic transitions r(s, a), as long as SkiP's.
