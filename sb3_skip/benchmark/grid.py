@@ -35,6 +35,9 @@ class Method:
     :param label_factor: label budget (and query batch) multiplier over the profile's
     :param atomic: acts in the atomic action space (agent step = env step) rather than in skill space
     :param needs_dataset: the run reads the offline dataset itself (behaviour-cloning pre-training)
+    :param labels: a label budget of its own (instead of the profile's times ``label_factor``)
+    :param query_batch: queries per session of its own (instead of the profile's times ``label_factor``)
+    :param train_args: further ``sb3-skip train`` arguments of the method (e.g. SURF's flags)
     """
 
     name: str
@@ -45,6 +48,9 @@ class Method:
     label_factor: int = 1
     atomic: bool = False
     needs_dataset: bool = False
+    labels: int | None = None
+    query_batch: int | None = None
+    train_args: tuple[str, ...] = ()
 
     @property
     def steps_per_agent_step(self) -> int:
@@ -65,12 +71,45 @@ METHODS: dict[str, Method] = {
     )
 }
 
+#: Label budgets of the label-efficiency curve (profile ``labels``).
+LABEL_CURVE_BUDGETS = (50, 100, 200, 400)
+#: Query sessions the curve spreads each budget over: those of 200k env steps with the default
+#: schedule (the first at 50k, then every 33,330), which with 128 queries each is today's 640.
+LABEL_CURVE_SESSIONS = 5
+#: SURF's settings on the curve: pseudo-labels above 0.99 confidence, crops of up to 2 of 5 skills.
+SURF_ARGS = ("--pseudo-labels", "0.99", "--crop", "2")
+
+
+def _curve_methods() -> list[Method]:
+    methods = []
+    for budget in LABEL_CURVE_BUDGETS:
+        batch = -(-budget // LABEL_CURVE_SESSIONS)
+        methods.append(
+            Method(f"skip-l{budget}", f"SkiP, {budget} labels", "sac", "skip", "preferences", labels=budget, query_batch=batch)
+        )
+        methods.append(
+            Method(
+                f"surf-l{budget}",
+                f"SkiP + SURF, {budget} labels",
+                "sac",
+                "skip",
+                "preferences",
+                labels=budget,
+                query_batch=batch,
+                train_args=SURF_ARGS,
+            )
+        )
+    return methods
+
+
+METHODS.update({m.name: m for m in _curve_methods()})
+
 
 @dataclass(frozen=True)
 class Profile:
     """A grid and its budget.
 
-    :param name: ``quick``, ``suite`` or ``paper``
+    :param name: ``quick``, ``suite``, ``labels`` or ``paper``
     :param methods: method names (keys of :data:`METHODS`)
     :param tasks: task codes (``m``, ``k``, ``mk``, ``kb``, ``mkb``, ``kbc``)
     :param seeds: seeds per method and task
@@ -125,9 +164,21 @@ PROFILES: dict[str, Profile] = {
         "true reward beside it (seed 0; more with --seeds). Each final model is evaluated for 50 episodes, "
         "deterministic and stochastic. A run takes about 75 minutes on one core.",
     ),
+    "labels": Profile(
+        "labels",
+        methods=tuple(f"{kind}-l{budget}" for kind in ("skip", "surf") for budget in LABEL_CURVE_BUDGETS),
+        tasks=("m", "k", "mk"),
+        seeds=(0, 1, 2),
+        env_steps=200_000,
+        final_episodes=50,
+        note="The label-efficiency curve: SkiP from preferences at 50, 100, 200 and 400 labels, each budget "
+        "spread over the five query sessions of 200k env steps (today's 640 labels are 5 x 128), with and "
+        "without SURF's pseudo-labels and temporal cropping, on the three solved tasks, 3 seeds; final "
+        "models evaluated for 50 episodes, deterministic and stochastic. A run takes about 50 minutes on one core.",
+    ),
     "paper": Profile(
         "paper",
-        methods=tuple(name for name in METHODS if name != "skip-true-reward"),  # the paper's figure
+        methods=("skip", "skip-3x", "skip-no-feedback", "skip-sparse", "flat-prior", "atomic-pref", "oracle"),  # Figure 3
         tasks=tuple(TASKS),
         seeds=(0, 1, 2),
         env_steps=1_500_000,
@@ -213,15 +264,15 @@ def build_grid(
             for name in methods:
                 if seed not in seeds_of[name]:
                     continue
-                factor = METHODS[name].label_factor
+                method = METHODS[name]
                 runs.append(
                     RunSpec(
                         name,
                         code,
                         seed,
                         budget,
-                        profile.label_budget * factor,
-                        profile.query_batch * factor,
+                        method.labels or profile.label_budget * method.label_factor,
+                        method.query_batch or profile.query_batch * method.label_factor,
                         profile.eval_every,
                         profile.eval_episodes,
                         tuple(train_args or ()),
@@ -266,6 +317,7 @@ def train_command(spec: RunSpec, log_folder: str | Path, skills: str | None, dat
         str(spec.eval_episodes),
         "--num-threads",
         "1",
+        *method.train_args,
         *spec.extra,
     ]
     return args

@@ -779,11 +779,12 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--profile",
-        choices=("quick", "suite", "paper"),
+        choices=("quick", "suite", "labels", "paper"),
         default="quick",
         help="quick: m and k, SkiP / SkiP without extraction feedback / oracle, one seed, about an "
         "hour on 2 cores; suite: SkiP on the six tasks x 3 seeds at 300k env steps with the true reward "
-        "beside it, final models evaluated (the arbiter of the shipped defaults); paper: every method and "
+        "beside it, final models evaluated (the arbiter of the shipped defaults); labels: the label curve, "
+        "SkiP with and without SURF at 50-400 labels on m, k and mk, 3 seeds at 200k; paper: every method and "
         "task, 3 seeds, the paper's budget",
     )
     parser.add_argument("--out", default="results", help="results store (resumed if it exists)")
