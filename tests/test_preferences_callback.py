@@ -238,3 +238,35 @@ def test_pseudo_labels_draw_their_pool_per_query_and_a_resumed_run_keeps_it(tmp_
         _callback(tmp_path).init_callback(_agent(tmp_path))  # the same state without SURF's settings
     with pytest.raises(ValueError, match="would cut every skill transition"):
         _callback(tmp_path / "other", crop=5)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_the_exploration_bonus_swaps_in_a_bonus_buffer_that_the_sessions_relabel(tmp_path):
+    from sb3_skip.preferences.exploration import DisagreementBonusReplayBuffer
+
+    model = SAC(
+        "MlpPolicy",
+        PreferenceRewardWrapper(
+            FakeSkillEnv(), reward_model_path=tmp_path / "reward_model.pt", seed=0, record_disagreement=True, **NET
+        ),
+        buffer_size=500,
+        learning_starts=20,
+        batch_size=16,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
+    model.set_logger(configure(str(tmp_path / "log"), ["csv"]))
+    callback = _callback(tmp_path, exploration_bonus=0.05, exploration_decay=0.01)
+    model.learn(60, callback=callback)
+    buffer = model.replay_buffer
+    assert isinstance(buffer, DisagreementBonusReplayBuffer) and buffer.pos == 60
+    assert buffer.bonus_scale == pytest.approx(0.05 * 0.99**60)
+    # The last session relabelled every row's bonus with that model's disagreement; later rows came from the wrapper.
+    expected = callback.reward_model.disagreement(buffer.observations[:60], buffer.actions[:60])
+    np.testing.assert_allclose(buffer.bonuses[:60], expected, rtol=1e-4, atol=1e-6)
+    assert (buffer.bonuses[:60] > 0).all()
+    plain = _agent(tmp_path / "plain")  # its wrapper does not record the disagreement
+    with pytest.raises(ValueError, match="record_disagreement=True"):
+        plain.learn(5, callback=_callback(tmp_path / "plain", exploration_bonus=0.05))

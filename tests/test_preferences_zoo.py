@@ -92,6 +92,15 @@ def test_preference_options_are_checked(tmp_path, capsys):
     callback = surf["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
     assert (callback["pseudo_label_threshold"], callback["crop"], callback["first_session"]) == (0.99, 2, 100)
     assert callback["unlabelled_ratio"] == 10 and callback["pseudo_label_weight"] == 1.0  # preferences.yml's
+    rune = _entry(
+        resolve_config("sac", "KitchenMicrowave-v0", None, tmp_path, {"state_dir": tmp_path / "rune", "exploration_bonus": 0.05})
+    )
+    wrapper = rune["env_wrapper"][1]["sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper"]
+    callback = rune["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
+    assert wrapper["record_disagreement"] and callback["exploration_bonus"] == 0.05
+    assert not surf["env_wrapper"][1]["sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper"]["record_disagreement"]
+    assert main(["train", "--env", "KitchenMicrowave-v0", "--reward", "sparse", "--exploration-bonus", "0.05"]) == 2
+    assert "--exploration-bonus apply only with --reward preferences" in capsys.readouterr().err
 
 
 def test_teacher_kwargs_reach_the_teacher_over_its_preset(tmp_path, capsys):

@@ -452,6 +452,14 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         help="SURF's temporal cropping: cut up to this many skill transitions from each segment in training (default 0)",
     )
     prefs.add_argument(
+        "--exploration-bonus",
+        type=float,
+        default=None,
+        metavar="BETA0",
+        help="RUNE's exploration bonus: rewards add BETA0, decayed, times the reward ensemble's disagreement, "
+        "e.g. 0.05 (default 0: none)",
+    )
+    prefs.add_argument(
         "--min-answers",
         type=_positive_int,
         default=None,
@@ -488,6 +496,7 @@ def _run_train(args: argparse.Namespace) -> int:
         "first_session": args.first_session,
         "pseudo_label_threshold": args.pseudo_labels,
         "crop": args.crop,
+        "exploration_bonus": args.exploration_bonus,
         "min_answers": args.min_answers,
         "answer_wait_timeout": args.answer_wait_timeout,
         "state_dir": args.preference_dir,
@@ -496,7 +505,16 @@ def _run_train(args: argparse.Namespace) -> int:
     only_preferences = [
         name
         for name in given
-        if name in ("teacher_kwargs", "sampling", "pseudo_label_threshold", "crop", "min_answers", "answer_wait_timeout")
+        if name
+        in (
+            "teacher_kwargs",
+            "sampling",
+            "pseudo_label_threshold",
+            "crop",
+            "exploration_bonus",
+            "min_answers",
+            "answer_wait_timeout",
+        )
     ]
     bc = {"dataset": args.bc_dataset, "gradient_steps": args.bc_steps}
     if args.reward == "true" and given or args.reward == "sparse" and only_preferences:

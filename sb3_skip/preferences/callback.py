@@ -49,6 +49,7 @@ from sb3_skip.envs.kitchen import TASKS
 from sb3_skip.feedback.preference_store import PreferenceStore
 from sb3_skip.feedback.segment import Episode
 from sb3_skip.feedback.teacher import Teacher
+from sb3_skip.preferences.exploration import DisagreementBonusReplayBuffer, bonus_scale, with_disagreement_bonus
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import EpisodeCollector, SegmentBuffer
@@ -101,9 +102,10 @@ def relabel_replay_buffer(
             actions = policy.unscale_action(actions)
         actions = np.clip(actions, action_space.low, action_space.high)
         next_obs = _next_observations(replay_buffer, start, stop).reshape(stop - start, n_envs, -1)
-        replay_buffer.rewards[start:stop] = reward_model.transition_rewards(
-            obs.reshape(stop - start, n_envs, -1), actions, next_obs
-        )
+        obs = obs.reshape(stop - start, n_envs, -1)
+        replay_buffer.rewards[start:stop] = reward_model.transition_rewards(obs, actions, next_obs)
+        if isinstance(replay_buffer, DisagreementBonusReplayBuffer):
+            replay_buffer.bonuses[start:stop] = reward_model.disagreement(obs, actions)
     return rows * n_envs
 
 
@@ -164,6 +166,10 @@ class PreferenceCallback(BaseCallback):
     :param unlabelled_ratio: unlabelled pairs drawn into the pseudo-label pool per query asked
     :param unlabelled_batch_ratio: pooled pairs per labelled pair in a reward-model batch
     :param crop: SURF's temporal cropping: most skill transitions cut from a segment in training (0: none)
+    :param exploration_bonus: RUNE's beta_0 (:mod:`sb3_skip.preferences.exploration`): the sampled rewards
+        add this, decayed, times the ensemble's disagreement; 0: none (the training env's wrapper needs
+        ``record_disagreement=True``)
+    :param exploration_decay: RUNE's rho: beta_t = beta_0 (1 - rho)^t, t in agent steps
     :param verbose: 1 prints a line per session
     """
 
@@ -212,6 +218,8 @@ class PreferenceCallback(BaseCallback):
         unlabelled_ratio: int = 10,
         unlabelled_batch_ratio: int = 1,
         crop: int = 0,
+        exploration_bonus: float = 0.0,
+        exploration_decay: float = 1e-4,
         verbose: int = 0,
     ):
         super().__init__(verbose)
@@ -245,6 +253,8 @@ class PreferenceCallback(BaseCallback):
             pseudo_label_threshold, float(pseudo_label_weight), int(unlabelled_ratio), int(unlabelled_batch_ratio), int(crop)
         )
         self.semi.check_segment_length(int(segment_length))
+        bonus_scale(exploration_bonus, exploration_decay, 0)  # a clear error for bad values now
+        self.exploration_bonus, self.exploration_decay = float(exploration_bonus), float(exploration_decay)
         self.answer_poll_every = None if answer_poll_every is None else int(answer_poll_every)
         self.min_answers = int(min_answers)
         self.answer_wait_timeout = None if answer_wait_timeout is None else float(answer_wait_timeout)
@@ -370,15 +380,24 @@ class PreferenceCallback(BaseCallback):
         buffer = getattr(self.model, "replay_buffer", None)
         if buffer is None:
             raise ValueError(f"{type(self).__name__} needs an off-policy algorithm with a replay buffer (SAC, TD3, TQC).")
+        if self.exploration_bonus > 0:
+            # RUNE: the buffer keeps each transition's disagreement and adds the decayed bonus when sampled.
+            self.model.replay_buffer = with_disagreement_bonus(buffer)
+            self._set_bonus_scale()
         # All envs (and any transition already in the buffer, e.g. a loaded replay buffer) use this model.
         self.publish_reward_model()
         self.relabel()
 
     # ------------------------------------------------------------------ per step
 
+    def _set_bonus_scale(self) -> None:
+        self.model.replay_buffer.bonus_scale = bonus_scale(self.exploration_bonus, self.exploration_decay, self.agent_steps)
+
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
         self.agent_steps += len(infos)
+        if self.exploration_bonus > 0:
+            self._set_bonus_scale()
         for index, (info, done) in enumerate(zip(infos, dones)):
             record = info.get("preference_step")
             if record is None:
@@ -399,6 +418,8 @@ class PreferenceCallback(BaseCallback):
             self.poll_answers()
         self._record("labels", self.labels_used)
         self._record("queries", self.queries_asked)
+        if self.exploration_bonus > 0:
+            self._record("exploration_bonus_scale", self.model.replay_buffer.bonus_scale)
 
     def _on_training_end(self) -> None:
         self.save_state()
@@ -615,6 +636,7 @@ class PreferenceCallback(BaseCallback):
             **{k: v for k, v in self.model_kwargs.items() if k != "learning_rate"},
             "reward_offset": self.reward_offset,
             "semi_supervision": self.semi.to_dict(),
+            "exploration": [self.exploration_bonus, self.exploration_decay],
         }
 
     def save_state(self) -> None:
@@ -643,8 +665,9 @@ class PreferenceCallback(BaseCallback):
         state = torch_load(self.state_path)
         if state.get("format") != STATE_FORMAT:
             raise ValueError(f"{self.state_path} has state format {state.get('format')}, expected {STATE_FORMAT}.")
-        # A state saved before SURF's settings existed trained without them.
-        saved, current = {"semi_supervision": SemiSupervision().to_dict(), **state["settings"]}, self._settings()
+        # A state saved before SURF's and RUNE's settings existed trained without them.
+        before = {"semi_supervision": SemiSupervision().to_dict(), "exploration": [0.0, 1e-4]}
+        saved, current = {**before, **state["settings"]}, self._settings()
         different = {k: (saved.get(k), v) for k, v in current.items() if saved.get(k) != v}
         if different:
             raise ValueError(

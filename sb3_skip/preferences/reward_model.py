@@ -398,6 +398,13 @@ class RewardEnsemble(LearnedReward):
         mean = self._map_chunks(x, lambda chunk: th.stack([m(chunk).squeeze(-1) for m in self.members]).mean(0))
         return mean.cpu().numpy()
 
+    def disagreement(self, obs: Any, skills: Any) -> np.ndarray:
+        """The ensemble's standard deviation of r(s, z) over members, ``(*batch, dim)`` -> ``(*batch)``
+        (RUNE's exploration bonus: :mod:`sb3_skip.preferences.exploration`)."""
+        x = self._inputs(obs, skills)
+        std = self._map_chunks(x, lambda chunk: th.stack([m(chunk).squeeze(-1) for m in self.members]).std(0, unbiased=False))
+        return std.cpu().numpy()
+
     def _check_segments(self, obs: Any, skills: Any, name: str) -> None:
         shape = np.shape(obs)
         if len(shape) != 3:

@@ -35,6 +35,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_skip.common.atomic import torch_load
+from sb3_skip.preferences.exploration import DISAGREEMENT_KEY
 from sb3_skip.preferences.reward_model import LearnedReward, RewardEnsemble
 
 
@@ -50,6 +51,8 @@ class PreferenceRewardWrapper(gym.Wrapper):
     :param n_layers: hidden layers
     :param record_segments: put ``info["preference_step"]`` (segment data) in every step's info
     :param reward_offset: added to the ensemble mean (must match the callback's ``reward_offset``)
+    :param record_disagreement: put the ensemble's disagreement about each transition's reward in
+        ``info["reward_disagreement"]`` (RUNE's exploration bonus: :mod:`sb3_skip.preferences.exploration`)
     """
 
     def __init__(
@@ -62,8 +65,10 @@ class PreferenceRewardWrapper(gym.Wrapper):
         n_layers: int = 3,
         record_segments: bool = True,
         reward_offset: float = -1.0,
+        record_disagreement: bool = False,
     ):
         super().__init__(env)
+        self.record_disagreement = bool(record_disagreement)
         self.reward_offset = float(reward_offset)
         obs_space, action_space = env.observation_space, env.action_space
         if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1:
@@ -150,6 +155,8 @@ class PreferenceRewardWrapper(gym.Wrapper):
         reward = float(self.reward_model.transition_rewards(obs_before, skill, np.asarray(obs)))
         info = dict(info)
         info["true_reward"] = float(true_reward)
+        if self.record_disagreement:
+            info[DISAGREEMENT_KEY] = float(self.reward_model.disagreement(obs_before, skill))
         stage_after = int(info.get("subtasks_completed", stage_before))
         if self.record_segments:
             qpos_after, qvel_after = self._sim_state()

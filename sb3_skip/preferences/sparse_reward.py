@@ -152,6 +152,8 @@ class SparseRewardCallback(PreferenceCallback):
         "unlabelled_ratio",
         "unlabelled_batch_ratio",
         "crop",
+        "exploration_bonus",
+        "exploration_decay",
     )
 
     def __init__(

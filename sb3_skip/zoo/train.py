@@ -237,6 +237,8 @@ def add_preferences(
         wrapper["n_subtasks"] = len(subtasks)
     else:
         wrapper["reward_offset"] = settings["reward_offset"]
+        # RUNE's bonus needs each step's ensemble disagreement from the wrapper.
+        wrapper["record_disagreement"] = float(settings.get("exploration_bonus") or 0.0) > 0
     entry["env_wrapper"] = [*_items(entry.get("env_wrapper")), {kind.wrapper: wrapper}]
     callback = {
         "teacher": settings.pop("teacher", "scripted"),

@@ -6,8 +6,8 @@
 # `default` applies to every task; `atomic` overrides it for algorithms acting in the atomic action
 # space (no skill env: atomic_sac, flat_sac); a block named after an env id overrides some keys of both.
 # Step counts are agent steps (skill steps: one skill = 10 env steps), like n_timesteps.
-# --label-budget, --query-batch, --session-every, --first-session, --sampling, --pseudo-labels and
-# --crop override the values here.
+# --label-budget, --query-batch, --session-every, --first-session, --sampling, --pseudo-labels,
+# --crop and --exploration-bonus override the values here.
 # `sparse_reward` (below) holds the settings of the sparse-reward ablation, `--reward sparse`.
 
 default:
@@ -42,6 +42,9 @@ default:
   unlabelled_ratio: 10          # unlabelled pairs drawn into their pool per query asked (SURF's inv_label_ratio)
   unlabelled_batch_ratio: 1     # pooled pairs per labelled pair in a training batch (SURF's mu)
   crop: 0                       # temporal cropping: up to this many skill transitions cut from a segment (e.g. 2)
+  # RUNE (Liang et al., ICLR 2022; sb3_skip/preferences/exploration.py), off by default:
+  exploration_bonus: 0.0        # beta_0: sampled rewards add beta_t x the ensemble's std of r(s, z) (RUNE: 0.05)
+  exploration_decay: !!float 1e-4  # beta_t = beta_0 (1 - decay)^t, t in agent steps (RUNE's 1e-5 per env step)
 
 # The Atomic Preferences (PEBBLE) baseline: agent steps are env steps, so the skill-step counts
 # above are x10; a segment is 50 consecutive atomic transitions r(s, a), as long as SkiP's.
