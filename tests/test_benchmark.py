@@ -187,18 +187,21 @@ def test_grid_commands_are_valid_sb3_skip_train_commands(tmp_path):
             assert args.label_budget == (method.labels or 1000 * method.label_factor)
 
 
-def test_the_label_curve_spreads_each_budget_over_five_sessions_with_and_without_surf(tmp_path):
+def test_the_label_curve_spreads_each_budget_over_five_sessions_alone_and_with_each_addition(tmp_path):
     parser = build_parser()
     specs = build_grid(PROFILES["labels"])
-    assert len(specs) == 8 * 3 * 3 and {s.task for s in specs} == {"m", "k", "mk"}
+    assert len(specs) == 16 * 3 * 3 and {s.task for s in specs} == {"m", "k", "mk"}
     assert {s.env_steps for s in specs} == {200_000} and {s.final_episodes for s in specs} == {50}
     budgets = {}
     for spec in specs:
         argv = train_command(spec, tmp_path / "zoo", None)
         args, extra = parser.parse_known_args(argv)
         budgets[spec.method] = (args.label_budget, args.query_batch)
-        surf = spec.method.startswith("surf-")
-        assert (args.pseudo_labels, args.crop) == ((0.99, 2) if surf else (None, None)), spec.method
+        kind = spec.method.split("-")[0]
+        assert (args.pseudo_labels, args.crop) == ((0.99, 2) if kind == "surf" else (None, None)), spec.method
+        assert args.exploration_bonus == (0.05 if kind == "rune" else None), spec.method
+        qpa = ("uniform", 10, 0.5) if kind == "qpa" else (None, None, None)
+        assert (args.sampling, args.query_pool, args.hybrid_replay) == qpa, spec.method
     assert budgets["skip-l50"] == budgets["surf-l50"] == (50, 10) and budgets["skip-l400"] == (400, 80)
     # Five sessions of the batch cover the budget, four do not (200k env steps hold five).
     assert all(4 * batch < labels <= 5 * batch for labels, batch in budgets.values())

@@ -243,7 +243,7 @@ def test_pseudo_labels_draw_their_pool_per_query_and_a_resumed_run_keeps_it(tmp_
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_the_exploration_bonus_swaps_in_a_bonus_buffer_that_the_sessions_relabel(tmp_path):
-    from sb3_skip.preferences.exploration import DisagreementBonusReplayBuffer
+    from sb3_skip.preferences.replay import PreferenceReplayBuffer
 
     model = SAC(
         "MlpPolicy",
@@ -258,10 +258,10 @@ def test_the_exploration_bonus_swaps_in_a_bonus_buffer_that_the_sessions_relabel
         device="cpu",
     )
     model.set_logger(configure(str(tmp_path / "log"), ["csv"]))
-    callback = _callback(tmp_path, exploration_bonus=0.05, exploration_decay=0.01)
+    callback = _callback(tmp_path, exploration_bonus=0.05, exploration_decay=0.01, hybrid_replay_share=0.5)
     model.learn(60, callback=callback)
     buffer = model.replay_buffer
-    assert isinstance(buffer, DisagreementBonusReplayBuffer) and buffer.pos == 60
+    assert isinstance(buffer, PreferenceReplayBuffer) and buffer.pos == 60 and buffer.recent_share == 0.5
     assert buffer.bonus_scale == pytest.approx(0.05 * 0.99**60)
     # The last session relabelled every row's bonus with that model's disagreement; later rows came from the wrapper.
     expected = callback.reward_model.disagreement(buffer.observations[:60], buffer.actions[:60])

@@ -1,4 +1,5 @@
-"""RUNE's exploration bonus: the decayed ensemble disagreement is added to exactly the sampled rows' rewards."""
+"""RUNE's exploration bonus and QPA's hybrid replay: the buffer adds the decayed disagreement of exactly the
+sampled rows, and draws its recent share from the newest rows."""
 
 import numpy as np
 import pytest
@@ -6,12 +7,8 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
 from sb3_skip.preferences.callback import relabel_replay_buffer
-from sb3_skip.preferences.exploration import (
-    DISAGREEMENT_KEY,
-    DisagreementBonusReplayBuffer,
-    bonus_scale,
-    with_disagreement_bonus,
-)
+from sb3_skip.preferences.exploration import DISAGREEMENT_KEY, bonus_scale
+from sb3_skip.preferences.replay import PreferenceReplayBuffer, as_preference_buffer
 from sb3_skip.preferences.reward_model import RewardEnsemble
 
 OBS = spaces.Box(-np.inf, np.inf, (4,), np.float32)
@@ -38,7 +35,7 @@ def test_the_bonus_decays_as_rune_schedules_it():
 
 def test_sampled_rewards_add_the_scaled_bonus_of_their_own_rows():
     rng = np.random.default_rng(0)
-    buffer = DisagreementBonusReplayBuffer(50, OBS, ACT, n_envs=2)
+    buffer = PreferenceReplayBuffer(50, OBS, ACT, n_envs=2, track_bonus=True)
     _fill(buffer, 30, rng)
     plain = buffer.sample(200)
     row = plain.observations[:, 0].numpy() % 1000  # the row index is in the observation
@@ -58,8 +55,8 @@ def test_a_buffer_becomes_a_bonus_buffer_with_its_content_and_relabels_its_bonus
     rng = np.random.default_rng(1)
     plain = ReplayBuffer(20, OBS, ACT, n_envs=2)  # 10 rows of 2 envs
     _fill(plain, 13, rng, bonus=False)  # wrapped around
-    bonus = with_disagreement_bonus(plain)
-    assert isinstance(bonus, DisagreementBonusReplayBuffer) and with_disagreement_bonus(bonus) is bonus
+    bonus = as_preference_buffer(plain, track_bonus=True)
+    assert isinstance(bonus, PreferenceReplayBuffer) and as_preference_buffer(bonus) is bonus
     assert bonus.buffer_size == 10 and bonus.full and bonus.pos == plain.pos == 3
     assert np.array_equal(bonus.rewards, plain.rewards) and np.array_equal(bonus.observations, plain.observations)
     assert not bonus.bonuses.any()
@@ -70,3 +67,19 @@ def test_a_buffer_becomes_a_bonus_buffer_with_its_content_and_relabels_its_bonus
     np.testing.assert_allclose(bonus.bonuses, expected, rtol=1e-5)
     members = model.member_rewards(bonus.observations[:1], bonus.actions[:1]).detach().numpy()
     np.testing.assert_allclose(bonus.bonuses[:1], members.std(0), rtol=1e-5)  # the std over members
+
+
+def test_hybrid_replay_draws_its_share_from_the_newest_rows():
+    rng = np.random.default_rng(2)
+    buffer = PreferenceReplayBuffer(100, OBS, ACT, recent_share=0.5, recent_steps=10)
+    _fill(buffer, 130, rng, bonus=False)  # wrapped around: rows 120-129 are the newest
+    np.random.seed(0)
+    rows = buffer.sample(4000).observations[:, 0].numpy()
+    newest = (rows >= 120).mean()
+    assert 0.5 < newest < 0.56  # half the batch, plus the uniform half's own 10%
+    assert rows.min() >= 30 and set(np.unique(rows[rows >= 120])) == set(range(120, 130))
+    uniform = PreferenceReplayBuffer(100, OBS, ACT)
+    _fill(uniform, 130, rng, bonus=False)
+    assert (uniform.sample(4000).observations[:, 0].numpy() >= 120).mean() < 0.15
+    with pytest.raises(ValueError, match="recent_share must be in"):
+        PreferenceReplayBuffer(100, OBS, ACT, recent_share=1.5)

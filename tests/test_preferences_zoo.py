@@ -101,6 +101,19 @@ def test_preference_options_are_checked(tmp_path, capsys):
     assert not surf["env_wrapper"][1]["sb3_skip.preferences.reward_wrapper.PreferenceRewardWrapper"]["record_disagreement"]
     assert main(["train", "--env", "KitchenMicrowave-v0", "--reward", "sparse", "--exploration-bonus", "0.05"]) == 2
     assert "--exploration-bonus apply only with --reward preferences" in capsys.readouterr().err
+    assert main(["train", "--env", "KitchenMicrowave-v0", "--reward", "sparse", "--hybrid-replay", "0.5"]) == 2
+    assert "--hybrid-replay apply only with --reward preferences" in capsys.readouterr().err
+    qpa = _entry(
+        resolve_config(
+            "sac",
+            "KitchenMicrowave-v0",
+            None,
+            tmp_path,
+            {"state_dir": tmp_path / "qpa", "hybrid_replay_share": 0.5, "max_episodes": 10, "sampling": "uniform"},
+        )
+    )
+    callback = qpa["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
+    assert (callback["hybrid_replay_share"], callback["hybrid_replay_steps"], callback["max_episodes"]) == (0.5, 200, 10)
 
 
 def test_teacher_kwargs_reach_the_teacher_over_its_preset(tmp_path, capsys):

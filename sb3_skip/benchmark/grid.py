@@ -76,29 +76,34 @@ LABEL_CURVE_BUDGETS = (50, 100, 200, 400)
 #: Query sessions the curve spreads each budget over: those of 200k env steps with the default
 #: schedule (the first at 50k, then every 33,330), which with 128 queries each is today's 640.
 LABEL_CURVE_SESSIONS = 5
-#: SURF's settings on the curve: pseudo-labels above 0.99 confidence, crops of up to 2 of 5 skills.
-SURF_ARGS = ("--pseudo-labels", "0.99", "--crop", "2")
+#: The additions on the curve, by method prefix: their ``sb3-skip train`` arguments and their names.
+#: SURF: pseudo-labels above 0.99 confidence, crops of up to 2 of 5 skills; RUNE: beta_0 0.05 (its
+#: paper's); QPA: uniform queries from the last 10 episodes, half of each RL batch from the last 200
+#: agent steps (about 10 episodes).
+CURVE_ADDITIONS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "skip": ("SkiP", ()),
+    "surf": ("SkiP + SURF", ("--pseudo-labels", "0.99", "--crop", "2")),
+    "rune": ("SkiP + RUNE", ("--exploration-bonus", "0.05")),
+    "qpa": ("SkiP + QPA", ("--sampling", "uniform", "--query-pool", "10", "--hybrid-replay", "0.5")),
+}
 
 
 def _curve_methods() -> list[Method]:
     methods = []
-    for budget in LABEL_CURVE_BUDGETS:
-        batch = -(-budget // LABEL_CURVE_SESSIONS)
-        methods.append(
-            Method(f"skip-l{budget}", f"SkiP, {budget} labels", "sac", "skip", "preferences", labels=budget, query_batch=batch)
-        )
-        methods.append(
-            Method(
-                f"surf-l{budget}",
-                f"SkiP + SURF, {budget} labels",
-                "sac",
-                "skip",
-                "preferences",
-                labels=budget,
-                query_batch=batch,
-                train_args=SURF_ARGS,
+    for prefix, (label, args) in CURVE_ADDITIONS.items():
+        for budget in LABEL_CURVE_BUDGETS:
+            methods.append(
+                Method(
+                    f"{prefix}-l{budget}",
+                    f"{label}, {budget} labels",
+                    "sac",
+                    "skip",
+                    "preferences",
+                    labels=budget,
+                    query_batch=-(-budget // LABEL_CURVE_SESSIONS),
+                    train_args=args,
+                )
             )
-        )
     return methods
 
 
@@ -166,15 +171,16 @@ PROFILES: dict[str, Profile] = {
     ),
     "labels": Profile(
         "labels",
-        methods=tuple(f"{kind}-l{budget}" for kind in ("skip", "surf") for budget in LABEL_CURVE_BUDGETS),
+        methods=tuple(f"{kind}-l{budget}" for kind in CURVE_ADDITIONS for budget in LABEL_CURVE_BUDGETS),
         tasks=("m", "k", "mk"),
         seeds=(0, 1, 2),
         env_steps=200_000,
         final_episodes=50,
         note="The label-efficiency curve: SkiP from preferences at 50, 100, 200 and 400 labels, each budget "
-        "spread over the five query sessions of 200k env steps (today's 640 labels are 5 x 128), with and "
-        "without SURF's pseudo-labels and temporal cropping, on the three solved tasks, 3 seeds; final "
-        "models evaluated for 50 episodes, deterministic and stochastic. A run takes about 50 minutes on one core.",
+        "spread over the five query sessions of 200k env steps (today's 640 labels are 5 x 128), alone and "
+        "with SURF (pseudo-labels, temporal cropping), RUNE (exploration bonus) or QPA (policy-aligned "
+        "queries, hybrid replay), on the three solved tasks, 3 seeds; final models evaluated for 50 episodes, "
+        "deterministic and stochastic. A run takes about 50 minutes on one core (--methods narrows the grid).",
     ),
     "paper": Profile(
         "paper",

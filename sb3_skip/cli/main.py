@@ -460,6 +460,21 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
         "e.g. 0.05 (default 0: none)",
     )
     prefs.add_argument(
+        "--hybrid-replay",
+        type=float,
+        default=None,
+        metavar="SHARE",
+        help="QPA's hybrid experience replay: this share of each RL batch from the most recent transitions, "
+        "e.g. 0.5 (default 0: none)",
+    )
+    prefs.add_argument(
+        "--query-pool",
+        type=_positive_int,
+        default=None,
+        metavar="EPISODES",
+        help="the most recent episodes queries are drawn from (default 100; QPA: 10; also sparse)",
+    )
+    prefs.add_argument(
         "--min-answers",
         type=_positive_int,
         default=None,
@@ -497,6 +512,8 @@ def _run_train(args: argparse.Namespace) -> int:
         "pseudo_label_threshold": args.pseudo_labels,
         "crop": args.crop,
         "exploration_bonus": args.exploration_bonus,
+        "hybrid_replay_share": args.hybrid_replay,
+        "max_episodes": args.query_pool,
         "min_answers": args.min_answers,
         "answer_wait_timeout": args.answer_wait_timeout,
         "state_dir": args.preference_dir,
@@ -512,6 +529,7 @@ def _run_train(args: argparse.Namespace) -> int:
             "pseudo_label_threshold",
             "crop",
             "exploration_bonus",
+            "hybrid_replay_share",
             "min_answers",
             "answer_wait_timeout",
         )
@@ -519,7 +537,12 @@ def _run_train(args: argparse.Namespace) -> int:
     bc = {"dataset": args.bc_dataset, "gradient_steps": args.bc_steps}
     if args.reward == "true" and given or args.reward == "sparse" and only_preferences:
         names = given if args.reward == "true" else only_preferences
-        flag_names = {"state_dir": "preference-dir", "pseudo_label_threshold": "pseudo-labels"}
+        flag_names = {
+            "state_dir": "preference-dir",
+            "pseudo_label_threshold": "pseudo-labels",
+            "hybrid_replay_share": "hybrid-replay",
+            "max_episodes": "query-pool",
+        }
         flags = ", ".join("--" + flag_names.get(n, n.replace("_", "-")) for n in names)
         raise ValueError(f"{flags} apply only with --reward preferences" + (" or sparse." if args.reward == "true" else "."))
     if args.reward == "true":

@@ -49,8 +49,9 @@ from sb3_skip.envs.kitchen import TASKS
 from sb3_skip.feedback.preference_store import PreferenceStore
 from sb3_skip.feedback.segment import Episode
 from sb3_skip.feedback.teacher import Teacher
-from sb3_skip.preferences.exploration import DisagreementBonusReplayBuffer, bonus_scale, with_disagreement_bonus
+from sb3_skip.preferences.exploration import bonus_scale
 from sb3_skip.preferences.query import check_scheme, pair_identity, select_queries
+from sb3_skip.preferences.replay import PreferenceReplayBuffer, as_preference_buffer
 from sb3_skip.preferences.reward_model import PREDICT_CHUNK, LearnedReward, PreferenceLabels, RewardEnsemble, TrainResult
 from sb3_skip.preferences.segments import EpisodeCollector, SegmentBuffer
 from sb3_skip.preferences.semi_supervised import SemiSupervision, UnlabelledPairs
@@ -104,7 +105,7 @@ def relabel_replay_buffer(
         next_obs = _next_observations(replay_buffer, start, stop).reshape(stop - start, n_envs, -1)
         obs = obs.reshape(stop - start, n_envs, -1)
         replay_buffer.rewards[start:stop] = reward_model.transition_rewards(obs, actions, next_obs)
-        if isinstance(replay_buffer, DisagreementBonusReplayBuffer):
+        if isinstance(replay_buffer, PreferenceReplayBuffer) and replay_buffer.track_bonus:
             replay_buffer.bonuses[start:stop] = reward_model.disagreement(obs, actions)
     return rows * n_envs
 
@@ -170,6 +171,10 @@ class PreferenceCallback(BaseCallback):
         add this, decayed, times the ensemble's disagreement; 0: none (the training env's wrapper needs
         ``record_disagreement=True``)
     :param exploration_decay: RUNE's rho: beta_t = beta_0 (1 - rho)^t, t in agent steps
+    :param hybrid_replay_share: QPA's hybrid experience replay (:mod:`sb3_skip.preferences.replay`): the
+        share of each RL batch drawn from the most recent transitions; 0: none (QPA: 0.5, with a
+        query pool of the last 10 episodes, ``max_episodes=10``, and uniform sampling)
+    :param hybrid_replay_steps: how many of the most recent agent steps that share comes from
     :param verbose: 1 prints a line per session
     """
 
@@ -220,6 +225,8 @@ class PreferenceCallback(BaseCallback):
         crop: int = 0,
         exploration_bonus: float = 0.0,
         exploration_decay: float = 1e-4,
+        hybrid_replay_share: float = 0.0,
+        hybrid_replay_steps: int = 200,
         verbose: int = 0,
     ):
         super().__init__(verbose)
@@ -255,6 +262,12 @@ class PreferenceCallback(BaseCallback):
         self.semi.check_segment_length(int(segment_length))
         bonus_scale(exploration_bonus, exploration_decay, 0)  # a clear error for bad values now
         self.exploration_bonus, self.exploration_decay = float(exploration_bonus), float(exploration_decay)
+        if not 0.0 <= hybrid_replay_share <= 1.0 or int(hybrid_replay_steps) < 1:
+            raise ValueError(
+                f"hybrid_replay_share must be in [0, 1] and hybrid_replay_steps >= 1, got {hybrid_replay_share} "
+                f"and {hybrid_replay_steps}."
+            )
+        self.hybrid_replay_share, self.hybrid_replay_steps = float(hybrid_replay_share), int(hybrid_replay_steps)
         self.answer_poll_every = None if answer_poll_every is None else int(answer_poll_every)
         self.min_answers = int(min_answers)
         self.answer_wait_timeout = None if answer_wait_timeout is None else float(answer_wait_timeout)
@@ -380,9 +393,15 @@ class PreferenceCallback(BaseCallback):
         buffer = getattr(self.model, "replay_buffer", None)
         if buffer is None:
             raise ValueError(f"{type(self).__name__} needs an off-policy algorithm with a replay buffer (SAC, TD3, TQC).")
-        if self.exploration_bonus > 0:
-            # RUNE: the buffer keeps each transition's disagreement and adds the decayed bonus when sampled.
-            self.model.replay_buffer = with_disagreement_bonus(buffer)
+        if self.exploration_bonus > 0 or self.hybrid_replay_share > 0:
+            # RUNE: the buffer keeps each transition's disagreement and adds the decayed bonus when sampled;
+            # QPA: it draws part of each batch from the newest transitions.
+            self.model.replay_buffer = as_preference_buffer(
+                buffer,
+                track_bonus=self.exploration_bonus > 0,
+                recent_share=self.hybrid_replay_share,
+                recent_steps=self.hybrid_replay_steps,
+            )
             self._set_bonus_scale()
         # All envs (and any transition already in the buffer, e.g. a loaded replay buffer) use this model.
         self.publish_reward_model()
@@ -391,7 +410,8 @@ class PreferenceCallback(BaseCallback):
     # ------------------------------------------------------------------ per step
 
     def _set_bonus_scale(self) -> None:
-        self.model.replay_buffer.bonus_scale = bonus_scale(self.exploration_bonus, self.exploration_decay, self.agent_steps)
+        if self.exploration_bonus > 0:
+            self.model.replay_buffer.bonus_scale = bonus_scale(self.exploration_bonus, self.exploration_decay, self.agent_steps)
 
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
@@ -637,6 +657,7 @@ class PreferenceCallback(BaseCallback):
             "reward_offset": self.reward_offset,
             "semi_supervision": self.semi.to_dict(),
             "exploration": [self.exploration_bonus, self.exploration_decay],
+            "hybrid_replay": [self.hybrid_replay_share, self.hybrid_replay_steps],
         }
 
     def save_state(self) -> None:
@@ -665,8 +686,8 @@ class PreferenceCallback(BaseCallback):
         state = torch_load(self.state_path)
         if state.get("format") != STATE_FORMAT:
             raise ValueError(f"{self.state_path} has state format {state.get('format')}, expected {STATE_FORMAT}.")
-        # A state saved before SURF's and RUNE's settings existed trained without them.
-        before = {"semi_supervision": SemiSupervision().to_dict(), "exploration": [0.0, 1e-4]}
+        # A state saved before SURF's, RUNE's and QPA's settings existed trained without them.
+        before = {"semi_supervision": SemiSupervision().to_dict(), "exploration": [0.0, 1e-4], "hybrid_replay": [0.0, 200]}
         saved, current = {**before, **state["settings"]}, self._settings()
         different = {k: (saved.get(k), v) for k, v in current.items() if saved.get(k) != v}
         if different:

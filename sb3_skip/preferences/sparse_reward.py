@@ -154,6 +154,8 @@ class SparseRewardCallback(PreferenceCallback):
         "crop",
         "exploration_bonus",
         "exploration_decay",
+        "hybrid_replay_share",
+        "hybrid_replay_steps",
     )
 
     def __init__(

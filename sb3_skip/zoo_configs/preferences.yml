@@ -45,6 +45,10 @@ default:
   # RUNE (Liang et al., ICLR 2022; sb3_skip/preferences/exploration.py), off by default:
   exploration_bonus: 0.0        # beta_0: sampled rewards add beta_t x the ensemble's std of r(s, z) (RUNE: 0.05)
   exploration_decay: !!float 1e-4  # beta_t = beta_0 (1 - decay)^t, t in agent steps (RUNE's 1e-5 per env step)
+  # QPA (Hu et al., ICLR 2024; sb3_skip/preferences/replay.py), off by default; QPA's queries are
+  # sampling: uniform with max_episodes: 10 (its policy-aligned query pool):
+  hybrid_replay_share: 0.0      # share of each RL batch from the most recent transitions (QPA: 0.5)
+  hybrid_replay_steps: 200      # ... of the last this many agent steps (about 10 episodes of 20 skills)
 
 # The Atomic Preferences (PEBBLE) baseline: agent steps are env steps, so the skill-step counts
 # above are x10; a segment is 50 consecutive atomic transitions r(s, a), as long as SkiP's.
