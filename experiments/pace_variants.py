@@ -9,7 +9,9 @@ variant changes the recipes for the duration of its measurement only (the packag
 - ``no-burner-retreat``: a burner's recipe does not back away from the furniture first;
 - ``microwave-0.47``: the microwave's strokes stop at 0.47 rad open (the recipe's 0.52; it counts at about 0.45);
 - ``fast-carry``: the kettle is carried to its burner at 0.035 m / step (the recipe's 0.025);
-- ``all``: the three together.
+- ``all``: the three together;
+- ``knob-descent-20``: the burners' descent onto the knob ends after 20 steps, as at the steady pace
+  (brisk: 10), the rest of the brisk pace kept (does the shorter descent cost the horizons anything?).
 
 Printed per variant and task (``demonstration_pace.task_pace``, brisk pace, the dataset's action noise):
 when each subtask counts, and how many demonstrations did the whole task within the horizon.
@@ -37,7 +39,7 @@ from sb3_skip.experts.motion import MotionContext  # noqa: E402
 
 #: The recipe changes, composable.
 CHANGES = ("no-burner-retreat", "microwave-0.47", "fast-carry")
-VARIANTS = {"base": (), **{name: (name,) for name in CHANGES}, "all": CHANGES}
+VARIANTS = {"base": (), **{name: (name,) for name in CHANGES}, "all": CHANGES, "knob-descent-20": ("knob-descent-20",)}
 
 
 @contextlib.contextmanager
@@ -72,11 +74,14 @@ def changed_recipes(changes: tuple[str, ...]) -> Iterator[None]:
             )
 
         recipes.RECIPES["microwave"] = microwave
-    if "fast-carry" in changes:
+    if "fast-carry" in changes or "knob-descent-20" in changes:
 
         def move(self, pos, rot, grip=recipes.OPEN, speed=None, tol=0.01, rot_tol=0.08, timeout=60):
-            if speed == 0.025 and timeout == 40:  # the kettle's carry, the only move with these settings
+            # Each is the only move with these settings: the kettle's carry, the brisk knob descent.
+            if "fast-carry" in changes and speed == 0.025 and timeout == 40:
                 speed = 0.035
+            if "knob-descent-20" in changes and speed == 0.02 and tol == 0.006 and timeout == 10:
+                timeout = 20
             return (yield from saved_move(self, pos, rot, grip, speed, tol, rot_tol, timeout))
 
         MotionContext.move = move
