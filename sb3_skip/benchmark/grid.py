@@ -167,7 +167,7 @@ PROFILES: dict[str, Profile] = {
         note="The arbiter of the shipped defaults: SkiP from preferences (scripted teacher) on the six tasks, "
         "3 seeds, 300k env steps and at most 1,000 labels per run, the skills' own prior-regularised SAC on the "
         "true reward beside it (seed 0; more with --seeds). Each final model is evaluated for 50 episodes, "
-        "deterministic and stochastic. A run takes about 75 minutes on one core.",
+        "deterministic and stochastic. A run takes 50-65 minutes on one core (two side by side on 2 cores).",
     ),
     "labels": Profile(
         "labels",
