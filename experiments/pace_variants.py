@@ -45,7 +45,7 @@ VARIANTS = {"base": (), **{name: (name,) for name in CHANGES}, "all": CHANGES, "
 @contextlib.contextmanager
 def changed_recipes(changes: tuple[str, ...]) -> Iterator[None]:
     """The recipes with ``changes`` applied, restored afterwards."""
-    saved_burner, saved_microwave, saved_move = recipes._burner, recipes.RECIPES["microwave"], MotionContext.move
+    saved_burner, saved_door, saved_move = recipes._burner, recipes._door, MotionContext.move
     if "no-burner-retreat" in changes:
 
         def burner(ctx, subtask, site, tilt, turn):
@@ -59,21 +59,12 @@ def changed_recipes(changes: tuple[str, ...]) -> Iterator[None]:
         recipes._burner = burner
     if "microwave-0.47" in changes:
 
-        def microwave(ctx):
-            return (
-                yield from recipes._door(
-                    ctx,
-                    "microwave",
-                    "microhandle_site",
-                    "microdoorroot",
-                    door_yaw=lambda: 0.3 + float(ctx.joint("microwave")[0]),
-                    stroke=-0.4,
-                    target_angle=-0.47,
-                    max_strokes=8,
-                )
-            )
+        def door(ctx, subtask, *args, **kwargs):
+            if subtask == "microwave":
+                kwargs["target_angle"] = -0.47
+            return (yield from saved_door(ctx, subtask, *args, **kwargs))
 
-        recipes.RECIPES["microwave"] = microwave
+        recipes._door = door
     if "fast-carry" in changes or "knob-descent-20" in changes:
 
         def move(self, pos, rot, grip=recipes.OPEN, speed=None, tol=0.01, rot_tol=0.08, timeout=60):
@@ -88,7 +79,7 @@ def changed_recipes(changes: tuple[str, ...]) -> Iterator[None]:
     try:
         yield
     finally:
-        recipes._burner, recipes.RECIPES["microwave"], MotionContext.move = saved_burner, saved_microwave, saved_move
+        recipes._burner, recipes._door, MotionContext.move = saved_burner, saved_door, saved_move
 
 
 def main() -> None:

@@ -41,22 +41,10 @@ def fake_collect(monkeypatch, tmp_path):
     """Stand-in for sb3_skip.data.collect: records its arguments and writes a two-episode dataset."""
     calls = []
 
-    def collect_dataset(*, n_expert, n_random, out, workers, seed, overwrite, ordering, pace, demo_noise=None):
-        calls.append(
-            dict(
-                n_expert=n_expert,
-                n_random=n_random,
-                out=out,
-                workers=workers,
-                seed=seed,
-                overwrite=overwrite,
-                ordering=ordering,
-                pace=pace,
-            )
-            | ({} if demo_noise is None else {"demo_noise": demo_noise})
-        )
+    def collect_dataset(*, demo_noise=None, **kwargs):
+        calls.append(kwargs | ({} if demo_noise is None else {"demo_noise": demo_noise}))
         records = [_tiny_record("expert"), _tiny_record("random")]
-        return write_dataset(records, out, overwrite=overwrite, extra_metadata={"seed": seed})
+        return write_dataset(records, kwargs["out"], overwrite=kwargs["overwrite"], extra_metadata={"seed": kwargs["seed"]})
 
     module = types.ModuleType("sb3_skip.data.collect")
     module.collect_dataset = collect_dataset

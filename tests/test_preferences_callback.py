@@ -18,14 +18,16 @@ from sb3_skip.preferences.reward_wrapper import PreferenceRewardWrapper
 NET = {"hidden": 32, "n_layers": 2}
 
 
-def _env(state_dir):
-    return PreferenceRewardWrapper(FakeSkillEnv(), reward_model_path=state_dir / "reward_model.pt", seed=0, **NET)
+def _env(state_dir, **wrapper_kwargs):
+    return PreferenceRewardWrapper(
+        FakeSkillEnv(), reward_model_path=state_dir / "reward_model.pt", seed=0, **NET, **wrapper_kwargs
+    )
 
 
-def _agent(state_dir, buffer_size=60, seed=0):
+def _agent(state_dir, buffer_size=60, seed=0, **wrapper_kwargs):
     model = SAC(
         "MlpPolicy",
-        _env(state_dir),
+        _env(state_dir, **wrapper_kwargs),
         buffer_size=buffer_size,
         learning_starts=20,
         batch_size=16,
@@ -245,19 +247,7 @@ def test_pseudo_labels_draw_their_pool_per_query_and_a_resumed_run_keeps_it(tmp_
 def test_the_exploration_bonus_swaps_in_a_bonus_buffer_that_the_sessions_relabel(tmp_path):
     from sb3_skip.preferences.replay import PreferenceReplayBuffer
 
-    model = SAC(
-        "MlpPolicy",
-        PreferenceRewardWrapper(
-            FakeSkillEnv(), reward_model_path=tmp_path / "reward_model.pt", seed=0, record_disagreement=True, **NET
-        ),
-        buffer_size=500,
-        learning_starts=20,
-        batch_size=16,
-        policy_kwargs={"net_arch": [32, 32]},
-        seed=0,
-        device="cpu",
-    )
-    model.set_logger(configure(str(tmp_path / "log"), ["csv"]))
+    model = _agent(tmp_path, buffer_size=500, record_disagreement=True)
     callback = _callback(tmp_path, exploration_bonus=0.05, exploration_decay=0.01, hybrid_replay_share=0.5)
     model.learn(60, callback=callback)
     buffer = model.replay_buffer

@@ -62,6 +62,8 @@ def test_a_buffer_becomes_a_bonus_buffer_with_its_content_and_relabels_its_bonus
     assert not bonus.bonuses.any()
     model = RewardEnsemble(4, 2, hidden=16, seed=0)
     assert relabel_replay_buffer(bonus, model, ACT) == 20
+    # One pass gives both: the rewards are the plain relabel's, bit for bit.
+    np.testing.assert_array_equal(bonus.rewards, model.transition_rewards(bonus.observations, bonus.actions))
     expected = model.disagreement(bonus.observations, bonus.actions)
     assert (expected > 0).all()
     np.testing.assert_allclose(bonus.bonuses, expected, rtol=1e-5)

@@ -104,9 +104,11 @@ def relabel_replay_buffer(
         actions = np.clip(actions, action_space.low, action_space.high)
         next_obs = _next_observations(replay_buffer, start, stop).reshape(stop - start, n_envs, -1)
         obs = obs.reshape(stop - start, n_envs, -1)
-        replay_buffer.rewards[start:stop] = reward_model.transition_rewards(obs, actions, next_obs)
         if isinstance(replay_buffer, PreferenceReplayBuffer) and replay_buffer.track_bonus:
-            replay_buffer.bonuses[start:stop] = reward_model.disagreement(obs, actions)
+            rewards, replay_buffer.bonuses[start:stop] = reward_model.reward_and_disagreement(obs, actions)
+        else:
+            rewards = reward_model.transition_rewards(obs, actions, next_obs)
+        replay_buffer.rewards[start:stop] = rewards
     return rows * n_envs
 
 
@@ -416,8 +418,7 @@ class PreferenceCallback(BaseCallback):
     def _on_step(self) -> bool:
         infos, dones = self.locals["infos"], self.locals["dones"]
         self.agent_steps += len(infos)
-        if self.exploration_bonus > 0:
-            self._set_bonus_scale()
+        self._set_bonus_scale()
         for index, (info, done) in enumerate(zip(infos, dones)):
             record = info.get("preference_step")
             if record is None:

@@ -395,15 +395,29 @@ class RewardEnsemble(LearnedReward):
         A single state and skill give a 0-d array.
         """
         x = self._inputs(obs, skills)
-        mean = self._map_chunks(x, lambda chunk: th.stack([m(chunk).squeeze(-1) for m in self.members]).mean(0))
+        mean = self._map_chunks(x, lambda chunk: self._member_outputs(chunk).mean(0))
         return mean.cpu().numpy()
 
-    def disagreement(self, obs: Any, skills: Any) -> np.ndarray:
-        """The ensemble's standard deviation of r(s, z) over members, ``(*batch, dim)`` -> ``(*batch)``
-        (RUNE's exploration bonus: :mod:`sb3_skip.preferences.exploration`)."""
+    def _member_outputs(self, x: th.Tensor) -> th.Tensor:
+        """Each member's r of the rows of ``x``, ``(n_members, rows)``."""
+        return th.stack([m(x).squeeze(-1) for m in self.members])
+
+    def reward_and_disagreement(self, obs: Any, skills: Any) -> tuple[np.ndarray, np.ndarray]:
+        """In one pass over the members: the RL reward (:meth:`transition_rewards`) and the ensemble's
+        standard deviation of r(s, z) (RUNE's exploration bonus: :mod:`sb3_skip.preferences.exploration`),
+        each ``(*batch, dim)`` -> ``(*batch)``."""
         x = self._inputs(obs, skills)
-        std = self._map_chunks(x, lambda chunk: th.stack([m(chunk).squeeze(-1) for m in self.members]).std(0, unbiased=False))
-        return std.cpu().numpy()
+
+        def mean_and_std(chunk: th.Tensor) -> th.Tensor:
+            outputs = self._member_outputs(chunk)
+            return th.stack([outputs.mean(0), outputs.std(0, unbiased=False)], dim=-1)
+
+        both = self._map_chunks(x, mean_and_std).cpu().numpy()
+        return both[..., 0] + np.float32(self.reward_offset), both[..., 1]
+
+    def disagreement(self, obs: Any, skills: Any) -> np.ndarray:
+        """The ensemble's standard deviation of r(s, z) over members (see :meth:`reward_and_disagreement`)."""
+        return self.reward_and_disagreement(obs, skills)[1]
 
     def _check_segments(self, obs: Any, skills: Any, name: str) -> None:
         shape = np.shape(obs)

@@ -152,11 +152,13 @@ class PreferenceRewardWrapper(gym.Wrapper):
         obs_before, stage_before = self._obs, self._stage
         qpos_before, qvel_before = self._sim_state() if self.record_segments else (None, None)
         obs, true_reward, terminated, truncated, info = self.env.step(action)
-        reward = float(self.reward_model.transition_rewards(obs_before, skill, np.asarray(obs)))
         info = dict(info)
-        info["true_reward"] = float(true_reward)
         if self.record_disagreement:
-            info[DISAGREEMENT_KEY] = float(self.reward_model.disagreement(obs_before, skill))
+            reward, disagreement = self.reward_model.reward_and_disagreement(obs_before, skill)
+            reward, info[DISAGREEMENT_KEY] = float(reward), float(disagreement)
+        else:
+            reward = float(self.reward_model.transition_rewards(obs_before, skill, np.asarray(obs)))
+        info["true_reward"] = float(true_reward)
         stage_after = int(info.get("subtasks_completed", stage_before))
         if self.record_segments:
             qpos_after, qvel_after = self._sim_state()
