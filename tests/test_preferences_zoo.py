@@ -1,6 +1,8 @@
 """`sb3-skip train --reward preferences`: the zoo entry it resolves, a tiny run through RL Zoo, resume, errors."""
 
 import os
+import pickle
+import re
 import subprocess
 import sys
 
@@ -211,6 +213,40 @@ def test_sb3_skip_train_learns_from_scripted_preferences_through_the_zoo_and_res
     assert "resumed 8 labels, 2 sessions" in again.stdout
     assert store.counts()["answered"] == 8
     assert torch_load(state_dir / "state.pt")["reward_model"]["version"] == state["reward_model"]["version"]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_a_continued_preference_run_counts_on_from_its_saved_agent_buffer_and_schedule(tmp_path):
+    """``-i`` with a saved replay buffer continues a run: steps, buffer, labels and query schedule go on."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from sb3_skip.common.atomic import torch_load
+
+    command = [sys.executable, "-m", "sb3_skip.cli.main", "train", "--algo", "sac", "--env", "KitchenMicrowave-v0"]
+    command += ["--reward", "preferences", "--teacher", "scripted", "--label-budget", "12", "--query-batch", "4"]
+    command += ["--session-every", "20", "-f", str(tmp_path), "--seed", "0", "--eval-freq", "1000", "--save-replay-buffer"]
+    command += ["-params", "learning_starts:20", "buffer_size:500", "batch_size:16"]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    first = subprocess.run([*command, "-n", "50"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert "session 3" not in first.stdout
+    model = tmp_path / "sac" / "KitchenMicrowave-v0_1" / "KitchenMicrowave-v0.zip"
+    more = ["-i", str(model), "-n", "30"]
+    again = subprocess.run([*command, *more], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=280)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "Loading replay buffer" in again.stdout and "resumed 8 labels, 2 sessions" in again.stdout
+    # The callback's own count goes on: its third session is due at 60 steps (it runs once the
+    # unsaved pool of recent episodes has two again), and the agent's count goes on with it.
+    session = re.search(r"session 3 at (\d+) steps: 4 new labels, 12 in all", again.stdout)
+    assert session is not None and 60 <= int(session.group(1)) <= 80, again.stdout[-2000:]
+    continued = tmp_path / "sac" / "KitchenMicrowave-v0_2"
+    data, _, _ = load_from_zip_file(continued / "KitchenMicrowave-v0.zip")
+    assert data["num_timesteps"] == 80
+    with open(continued / "replay_buffer.pkl", "rb") as f:
+        buffer = pickle.load(f)
+    assert buffer.pos == 80  # the first part's 50 transitions kept, 30 added
+    assert len(torch_load(tmp_path / "preferences" / "sac_KitchenMicrowave-v0_seed0" / "state.pt")["labels"]["labels"]) == 12
 
 
 def test_quickstart_runs_the_skills_it_is_given(tmp_path, monkeypatch, capsys):

@@ -727,7 +727,7 @@ def _run_label(args: argparse.Namespace) -> int:
 
 #: The quickstart's run: SkiP on the microwave task, sized for about 15 minutes on 2 cores. The
 #: schedule follows the size: prior warm-up for the first quarter, then a query session every eighth.
-QUICKSTART = {"env": "KitchenMicrowave-v0", "agent_steps": 8000, "label_budget": 448}
+QUICKSTART = {"env": "KitchenMicrowave-v0", "agent_steps": 8000, "label_budget": 150}
 
 
 def _add_quickstart(subparsers: argparse._SubParsersAction) -> None:
@@ -852,7 +852,8 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
         type=shlex.split,
         default=None,
         help='further `sb3-skip train` arguments of every run, one quoted string (e.g. "-params '
-        'time_limits_as_terminals:True"): a candidate default measured on the grid; use another --out for each',
+        'time_limits_as_terminals:True"; a single flag with an "=": --train-args=--save-replay-buffer): a '
+        "candidate default measured on the grid; use another --out for each",
     )
     parser.add_argument("--docs", default=None, help="also write the results markdown here, e.g. docs/results.md")
     parser.add_argument("--report-only", action="store_true", help="only rewrite the report from finished runs")

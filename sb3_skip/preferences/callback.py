@@ -17,8 +17,10 @@ Schedule numbers count agent steps (``num_timesteps``: one per env per ``env.ste
 env one skill = H env steps). The callback keeps its own count, so a resumed run keeps its schedule.
 Its state (labels, reward model with optimiser, counters, random generators, the teacher's state)
 is written atomically to ``<state_dir>/state.pt`` after every session and at the end of training;
-a callback started with an existing state file continues from it. Every query and answer is also
-kept in the preference store (``<state_dir>/preferences.db``).
+a callback started with an existing state file continues from it. The pool of recent episodes that
+queries are drawn from is not saved: a resumed callback's first session waits until ``min_episodes``
+new episodes are in. Every query and answer is also kept in the preference store
+(``<state_dir>/preferences.db``).
 
 A teacher that answers later (a person in the labelling app, ``sb3-skip label``) never holds training
 up: its queries are posted to the store and training goes on with the current reward model. Its

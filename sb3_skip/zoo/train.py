@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import importlib
 import inspect
 import os
@@ -385,6 +386,8 @@ def train(
     :param env_id: registered kitchen task id
     :param skills: skill checkpoint path, or ``None`` for the embedded default
     :param zoo_args: further arguments for ``rl_zoo3.train`` (``-n``, ``-f``, ``--seed``, ``-params`` ...)
+        ``-i MODEL.zip`` continues that agent for ``-n`` more steps, counting on from its own step
+        count (and its replay buffer with ``--save-replay-buffer``)
     :param reward: ``true`` (the env's reward), ``preferences`` (learned from a teacher's preferences) or
         ``sparse`` (the ablation: a learned sparse subtask-completion reward)
     :param preferences: with a learned reward: ``teacher``, ``state_dir`` (default
@@ -423,10 +426,51 @@ def train(
     saved = sys.argv
     sys.argv = argv
     try:
-        with _no_best_model(reward in LEARNED_REWARDS):
+        with _no_best_model(reward in LEARNED_REWARDS), _continued_step_count(continues_training(zoo_args)):
             rl_zoo3.train.train()
     finally:
         sys.argv = saved
+
+
+def continues_training(zoo_args: Sequence[str]) -> bool:
+    """Whether RL Zoo's arguments continue a saved agent (``-i`` / ``--trained-agent`` with a path)."""
+    for i, arg in enumerate(zoo_args):
+        if arg in ("-i", "--trained-agent") and i + 1 < len(zoo_args) and zoo_args[i + 1]:
+            return True
+        if arg.startswith("--trained-agent=") and arg.split("=", 1)[1]:
+            return True
+    return False
+
+
+@contextlib.contextmanager
+def _continued_step_count(active: bool) -> Iterator[None]:
+    """While ``active``, a continued agent (``-i``) keeps counting its steps: ``-n N`` trains N more.
+
+    The zoo calls ``model.learn`` with SB3's default ``reset_num_timesteps=True``, which would restart
+    a loaded agent at step 0: its ``learning_starts`` steps of random actions again, its evaluations
+    and logs from 0, and an env-step budget that no longer adds up across the parts of a long run.
+    The preference callback keeps its own step count in its state, so only the agent's needs keeping.
+    With ``--save-replay-buffer`` on every part, the zoo loads the buffer saved beside the model.
+    """
+    if not active:
+        yield
+        return
+    import rl_zoo3.exp_manager as exp_manager
+
+    original = exp_manager.ExperimentManager.learn
+
+    def learn_on(self: Any, model: Any) -> None:
+        model.learn = functools.partial(model.learn, reset_num_timesteps=False)
+        try:
+            original(self, model)
+        finally:
+            del model.learn  # the instance attribute; the class's method again (for saving)
+
+    exp_manager.ExperimentManager.learn = learn_on
+    try:
+        yield
+    finally:
+        exp_manager.ExperimentManager.learn = original
 
 
 @contextlib.contextmanager
