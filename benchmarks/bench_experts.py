@@ -74,7 +74,10 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="write the per-run results as JSON")
     parser.add_argument("--unsmoothed", action="store_true", help="the controller without its smoothing")
     parser.add_argument(
-        "--pace", default="steady", choices=("steady", "brisk"), help="the expert's pace (sb3-skip collect --pace)"
+        "--pace",
+        default="steady",
+        choices=("steady", "brisk", "brisk-full-descent"),
+        help="the expert's pace (sb3-skip collect --pace)",
     )
     args = parser.parse_args()
     jobs = [(kind, seed, args.noise, args.unsmoothed, args.pace) for kind in (*SUBTASKS, "chain4") for seed in range(args.seeds)]

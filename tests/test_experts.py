@@ -14,6 +14,7 @@ from sb3_skip.experts import (
     sample_subtask_sequence,
 )
 from sb3_skip.experts.ik import UNSMOOTHED_GAINS, ArmController, ControllerGains, frame, rotation_error
+from sb3_skip.experts.motion import PACES
 
 
 @pytest.fixture(scope="module")
@@ -97,6 +98,20 @@ def test_a_brisk_pace_does_task_kb_within_its_horizon(env):
     np.testing.assert_array_equal(steady.actions[:n], brisk.actions[:n])
     with pytest.raises(ValueError, match="Unknown pace 'fast'"):
         rollout_expert(env, subtasks, seed=0, pace="fast")
+
+
+def test_the_full_descent_pace_is_brisk_between_subtasks_and_steady_on_a_knob(env):
+    from sb3_skip.benchmark.fidelity import first_done_step
+
+    # One burner from the start state: the steady pace's demonstration, not the brisk one's.
+    burner = {pace: rollout_expert(env, ["bottom burner"], seed=7003, action_noise=0.05, pace=pace) for pace in PACES}
+    assert all(r.subtasks_completed[:1] == ["bottom burner"] for r in burner.values())
+    np.testing.assert_array_equal(burner["brisk-full-descent"].actions, burner["steady"].actions)
+    n = min(len(burner["brisk"].actions), len(burner["steady"].actions))
+    assert not np.array_equal(burner["brisk"].actions[:n], burner["steady"].actions[:n])
+    # Between subtasks it goes on as brisk does: kb within its horizon.
+    kb = rollout_expert(env, ["kettle", "bottom burner"], seed=7003, action_noise=0.05, pace="brisk-full-descent")
+    assert kb.subtasks_completed[:2] == ["kettle", "bottom burner"] and first_done_step(kb, "bottom burner") <= 200
 
 
 def test_styles_make_demonstrations_differ(env):

@@ -126,12 +126,13 @@ def _add_collect(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--pace",
-        choices=("steady", "brisk"),
+        choices=("steady", "brisk", "brisk-full-descent"),
         default="steady",
         metavar="PACE",
         help="how the expert goes from one subtask to the next: steady returns the arm to its rest posture "
         "before every subtask; brisk only before the doors (whose approaches need it), so chained subtasks fit "
-        "the evaluation tasks' horizons (sb3_skip.experts.motion.PACES)",
+        "the evaluation tasks' horizons, and with shorter knob descents; brisk-full-descent is brisk with the "
+        "steady knob descents (sb3_skip.experts.motion.PACES)",
     )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset at --out")
     parser.set_defaults(func=_run_collect)

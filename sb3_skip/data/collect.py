@@ -154,8 +154,8 @@ def collect_episodes(
     :param demo_noise: standard deviation of the action noise in the expert demonstrations
     :param ordering: how each demonstration orders its subtasks after the first: ``uniform``, or
         ``chained`` (:data:`~sb3_skip.experts.expert.CHAINED_SUCCESSOR_WEIGHTS`)
-    :param pace: how the expert goes from one subtask to the next: ``steady`` or ``brisk``
-        (:data:`~sb3_skip.experts.motion.PACES`)
+    :param pace: how the expert goes from one subtask to the next: a key of
+        :data:`~sb3_skip.experts.motion.PACES`
     :return: expert episodes first, then random ones, each in index order
     """
     from sb3_skip.experts import SUBTASK_ORDERINGS
@@ -214,8 +214,8 @@ def collect_dataset(
         the metadata as ``demo_action_noise``; the fidelity benchmark's demonstrations use it)
     :param ordering: how each demonstration orders its subtasks after the first (``uniform`` or
         ``chained``; recorded in the metadata as ``subtask_ordering``)
-    :param pace: how the expert goes from one subtask to the next (``steady`` or ``brisk``; recorded in
-        the metadata as ``expert_pace``)
+    :param pace: how the expert goes from one subtask to the next (a key of
+        :data:`~sb3_skip.experts.motion.PACES`; recorded in the metadata as ``expert_pace``)
     :return: the dataset folder
     """
     from sb3_skip.data.dataset import dataset_id_from_path, write_dataset

@@ -169,7 +169,7 @@ class ScriptedExpert:
         commands), :data:`~sb3_skip.experts.ik.UNSMOOTHED_GAINS` the unsmoothed controller (full speed
         at once, entry-wise clip; docs/design.md section 2)
     :param pace: how it goes from one subtask to the next, a key of :data:`~sb3_skip.experts.motion.PACES`
-        (``steady``: the rest posture before every subtask; ``brisk``: only where an approach needs it)
+        (:class:`~sb3_skip.experts.motion.Pace`: ``steady``, ``brisk``, ``brisk-full-descent``)
     """
 
     def __init__(
@@ -233,7 +233,7 @@ def rollout_expert(
     :param return_clean_actions: also return the expert's actions before the noise, shape (T, 9)
         (the recorded, executed actions are unchanged)
     :param gains: the arm controller's gains (see :class:`ScriptedExpert`)
-    :param pace: ``steady`` or ``brisk`` (see :class:`ScriptedExpert`)
+    :param pace: a key of :data:`~sb3_skip.experts.motion.PACES` (see :class:`ScriptedExpert`)
     :return: the episode; ``subtasks_completed`` lists what became done, in order
     """
     obs, _ = env.reset(seed=seed)

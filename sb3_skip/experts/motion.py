@@ -52,13 +52,32 @@ class ExpertStyle:
         )
 
 
-#: How a demonstration goes from one subtask to the next (``ScriptedExpert(pace=...)``):
-#: ``steady`` returns the arm to its rest posture before every subtask; ``brisk`` only before the
-#: subtasks whose approach needs it, and ends a knob's descent sooner, so that chained subtasks follow
-#: at about the pace of the kitchen's evaluation horizons (docs/design.md section 2).
+@dataclass(frozen=True)
+class Pace:
+    """How a demonstration goes from one subtask to the next.
+
+    :param description: one line for help texts
+    :param rest_before_every_subtask: return to the rest posture before every subtask (else only
+        before the approaches that need it: the doors)
+    :param knob_descent: env steps the descent onto a burner's knob lasts (it ends by this timeout:
+        the knob's bar stops the fingers short of the target)
+    """
+
+    description: str
+    rest_before_every_subtask: bool
+    knob_descent: int
+
+
+#: The expert's paces (``ScriptedExpert(pace=...)``, ``sb3-skip collect --pace``): ``steady``
+#: returns the arm to its rest posture before every subtask; ``brisk`` only before the subtasks whose
+#: approach needs it, and ends a knob's descent sooner, so that chained subtasks follow at about the
+#: pace of the kitchen's evaluation horizons (docs/design.md section 2); ``brisk-full-descent`` is
+#: brisk with the steady pace's knob descent (the brisk data's skills replay the bottom burner
+#: poorly, and the shorter descent is the one part of the brisk pace that changes a single subtask).
 PACES = {
-    "steady": "the rest posture before every subtask",
-    "brisk": "the rest posture only where an approach needs it; shorter knob descents",
+    "steady": Pace("the rest posture before every subtask", True, 20),
+    "brisk": Pace("the rest posture only where an approach needs it; shorter knob descents", False, 10),
+    "brisk-full-descent": Pace("brisk, with the steady pace's knob descents", False, 20),
 }
 
 

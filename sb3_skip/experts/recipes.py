@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from sb3_skip.experts.ik import CLOSE, OPEN, frame, rot_axis, rot_z
-from sb3_skip.experts.motion import Actions, MotionContext
+from sb3_skip.experts.motion import PACES, Actions, MotionContext
 
 #: Default gripper orientation: approach along world +y (into the kitchen), fingers along x.
 FRONT = frame(np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
@@ -44,7 +44,7 @@ def retreat(ctx: MotionContext, max_y: float = SAFE_Y, needs_rest: bool = False)
     # microwave's and the hinge door's approaches can stall at joint limits, so return to the rest
     # posture first. The other approaches reach their objects from any posture the recipes leave.
     rest = ctx.arm.REST_POSTURE
-    if (needs_rest or ctx.pace == "steady") and np.max(np.abs(ctx.data.qpos[:7] - rest)) > HOME_TOLERANCE:
+    if (needs_rest or PACES[ctx.pace].rest_before_every_subtask) and np.max(np.abs(ctx.data.qpos[:7] - rest)) > HOME_TOLERANCE:
         yield from ctx.go_to_posture(rest, _grip_state(ctx))
     return True
 
@@ -83,9 +83,9 @@ def _burner(ctx: MotionContext, subtask: str, site: str, tilt: float, turn: floa
     grasp_rot = frame(approach, np.array([1.0, 0.0, 0.0]))
     knob = ctx.site(site)
     yield from ctx.approach(knob - 0.12 * approach, grasp_rot, OPEN)
-    # The bar stops the fingers short of the target, so the descent ends by its timeout; at the
-    # brisk pace after 10 steps (0.1 m at 0.02 m / step), at the steady one after 20.
-    descent = 10 if ctx.pace == "brisk" else 20
+    # The bar stops the fingers short of the target, so the descent ends by its timeout (the pace's:
+    # 10 steps are 0.1 m at 0.02 m / step).
+    descent = PACES[ctx.pace].knob_descent
     for _ in range(3):
         yield from ctx.move(knob - 0.02 * approach, grasp_rot, OPEN, speed=0.02, tol=0.006, timeout=descent)
         yield from ctx.hold(3, CLOSE)
