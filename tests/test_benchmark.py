@@ -44,15 +44,29 @@ FAKE_TRAIN = textwrap.dedent(
     p = argparse.ArgumentParser()
     p.add_argument("cmd"); p.add_argument("--algo"); p.add_argument("--env"); p.add_argument("-n", type=int)
     p.add_argument("-f"); p.add_argument("--seed", type=int); p.add_argument("--eval-freq", type=int)
+    p.add_argument("-i", default="")
     args, _ = p.parse_known_args()
     if os.environ.get("FAKE_FAIL") and os.environ["FAKE_FAIL"] in " ".join(sys.argv):
         sys.exit(3)
-    run = Path(args.f) / args.algo / f"{args.env}_1"
+    # A continued agent (-i) counts on from the step count its model holds, as sb3-skip train's does.
+    start = int(Path(args.i).read_text().split(":")[1]) if args.i else 0
+    algo_dir = Path(args.f) / args.algo
+    number = 1 + max([int(d.name.rsplit("_", 1)[1]) for d in algo_dir.glob(f"{args.env}_*")] or [0])
+    run = algo_dir / f"{args.env}_{number}"
     run.mkdir(parents=True)
-    (run / f"{args.env}.zip").write_bytes(b"model")
+    (run / f"{args.env}.zip").write_text(f"model:{start + args.n}")
+    if "--save-replay-buffer" in sys.argv:
+        (run / "replay_buffer.pkl").write_bytes(b"buffer")
+    if "--reward preferences" in " ".join(sys.argv):  # the preference folder: one line per part trained
+        prefs = Path(args.f) / "preferences" / f"{args.algo}_{args.env}_seed{args.seed}"
+        prefs.mkdir(parents=True, exist_ok=True)
+        with open(prefs / "parts.txt", "a") as f:
+            f.write(f"{start}\\n")
+    if os.environ.get("FAKE_FAIL_LATE") and os.environ["FAKE_FAIL_LATE"] in " ".join(sys.argv):
+        sys.exit(4)  # killed after writing part of its outputs
     # A known curve: success rises with steps; the "skip" skills reach 1, the "none" skills stay at 0.
     level = 0.0 if "skills-none" in " ".join(sys.argv) else 1.0
-    t = np.arange(1, args.n // args.eval_freq + 1) * args.eval_freq
+    t = start + np.arange(1, args.n // args.eval_freq + 1) * args.eval_freq
     frac = np.minimum(1.0, t / t[-1])[:, None] * np.ones((1, 4))
     successes = (frac * level >= 0.5).astype(float)
     np.savez(run / "evaluations.npz", timesteps=t, results=successes.copy(), successes=successes, ep_lengths=np.ones_like(successes))
@@ -82,13 +96,13 @@ def _calls(fake) -> list[str]:
     return fake["calls"].read_text().splitlines()
 
 
-def _run(tmp_path, fake, **kwargs):
+def _run(tmp_path, fake, env_steps=20_000, **kwargs):
     return run_benchmark(
         "quick",
         tmp_path / "results",
         workers=2,
         skills_dir=fake["skills_dir"],
-        env_steps=20_000,
+        env_steps=env_steps,
         command=fake["command"],
         report=lambda line: None,
         **kwargs,
@@ -116,15 +130,64 @@ def test_resume_skips_finished_runs_and_restarts_killed_ones(tmp_path, fake, mon
 
     _run(tmp_path, fake)
     assert len(_calls(fake)) == 7, "a finished grid runs nothing"
-    with pytest.raises(ValueError, match="made with other settings .*env_steps: 20000 there, 30000 now"):
+    with pytest.raises(ValueError, match="made with other settings .*env_steps: 20000 there, 10000 now"):
         run_benchmark(
             "quick",
             tmp_path / "results",
             skills_dir=fake["skills_dir"],
-            env_steps=30_000,
+            env_steps=10_000,
             command=fake["command"],
             report=lambda line: None,
         )
+    # More env steps continue a finished run, which needs the replay buffer it did not save.
+    with pytest.raises(ValueError, match="cannot go on from 20000 to 30000 env steps: .*replay_buffer.pkl is missing"):
+        _run(tmp_path, fake, env_steps=30_000)
+    assert len(_calls(fake)) == 7
+
+
+@pytest.mark.slow
+def test_more_env_steps_continue_a_finished_run_and_a_killed_continuation_retries_its_part(tmp_path, fake, monkeypatch):
+    def run(env_steps):
+        return run_benchmark(
+            "quick",
+            tmp_path / "results",
+            skills_dir=fake["skills_dir"],
+            methods=["skip"],
+            tasks=["m"],
+            env_steps=env_steps,
+            train_args=["--save-replay-buffer"],
+            command=fake["command"],
+            report=lambda line: None,
+        )
+
+    run(20_000)
+    store = ResultsStore(tmp_path / "results")
+    folder = store.run_dir("skip__m__seed0")
+    zoo = folder / "zoo"
+    prefs = zoo / "preferences" / "sac_KitchenMicrowave-v0_seed0" / "parts.txt"
+    monkeypatch.setenv("FAKE_FAIL_LATE", "KitchenMicrowave-v0")
+    run(50_000)  # killed midway: still finished at 20k, its partial part and preference lines left behind
+    assert json.loads((folder / "result.json").read_text())["spec"]["env_steps"] == 20_000
+    assert (zoo / "sac" / "KitchenMicrowave-v0_2").is_dir() and prefs.read_text().split() == ["0", "2000"]
+    monkeypatch.delenv("FAKE_FAIL_LATE")
+    run(50_000)
+    calls = [c for c in _calls(fake) if c.startswith("train")]
+    first_part = str(zoo / "sac" / "KitchenMicrowave-v0_1" / "KitchenMicrowave-v0.zip")
+    assert calls[-1].endswith(f"-i {first_part}") and " -n 3000 " in calls[-1], calls[-1]
+    # The retry started from the preference folder as the first part left it, in a clean second part.
+    assert prefs.read_text().split() == ["0", "2000"]
+    assert not (zoo / "sac" / "KitchenMicrowave-v0_3").exists()
+    result = json.loads((folder / "result.json").read_text())
+    assert result["spec"]["env_steps"] == 50_000 and len(result["earlier_commands"]) == 1
+    assert result["zoo_dir"] == "zoo/sac/KitchenMicrowave-v0_2"
+    assert json.loads((folder / "parts.json").read_text()) == [
+        {"zoo_dir": "zoo/sac/KitchenMicrowave-v0_1", "start": 0},
+        {"zoo_dir": "zoo/sac/KitchenMicrowave-v0_2", "start": 20_000},
+    ]
+    # One curve over both parts: evaluations every 10k env steps to 50k, training episodes on from 20k.
+    assert result["eval"]["env_steps"] == [10_000, 20_000, 30_000, 40_000, 50_000]
+    assert result["train"]["env_steps"] == [100, 200, 300, 400, 500, 20_100, 20_200, 20_300, 20_400, 20_500]
+    assert (zoo / "preferences-before-part2" / "preferences").is_dir()  # kept out of git with zoo/
 
 
 def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):

@@ -3,13 +3,16 @@
 
 A later ``sb3-skip benchmark`` with the same ``--out`` skips finished runs; a run folder without a
 result (the process was killed, the machine went down) is removed and the run starts again from
-scratch, so no half-written zoo folder is ever mixed into the results.
+scratch, so no half-written zoo folder is ever mixed into the results. A finished run asked for again
+with more env steps is continued from its final model (``sb3-skip train -i``); it stays finished at
+its old budget until the continuation finishes.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -39,14 +42,32 @@ class ResultsStore:
     def run_dir(self, run_id: str) -> Path:
         return self.runs_dir / check_run_id(run_id)
 
-    def is_finished(self, spec: RunSpec) -> bool:
-        """Whether the run is finished here; a finished run with other settings is an error, not a match."""
-        path = self.run_dir(spec.run_id) / RESULT_FILE
+    def finished_spec(self, run_id: str) -> RunSpec | None:
+        """The settings of the finished run ``run_id`` here, or None when it is not finished."""
+        path = self.run_dir(run_id) / RESULT_FILE
         if not path.is_file():
-            return False
+            return None
         with open(path) as f:
             # A spec stored before a field existed reads with that field's default.
-            stored = RunSpec.from_dict(json.load(f)["spec"]).to_dict()
+            return RunSpec.from_dict(json.load(f)["spec"])
+
+    def extends(self, spec: RunSpec) -> RunSpec | None:
+        """The finished run that ``spec`` continues: same settings but fewer env steps (else None)."""
+        stored = self.finished_spec(spec.run_id)
+        if stored is None or stored.env_steps >= spec.env_steps:
+            return None
+        return stored if replace(stored, env_steps=spec.env_steps) == spec else None
+
+    def is_finished(self, spec: RunSpec) -> bool:
+        """Whether the run is finished here; a finished run with other settings is an error, not a match.
+
+        A finished run with the same settings and fewer env steps is not finished: it is continued
+        (:meth:`extends`).
+        """
+        stored_spec = self.finished_spec(spec.run_id)
+        if stored_spec is None or self.extends(spec) is not None:
+            return False
+        stored = stored_spec.to_dict()
         if stored != spec.to_dict():
             changed = {k: (stored.get(k), v) for k, v in spec.to_dict().items() if stored.get(k) != v}
             raise ValueError(

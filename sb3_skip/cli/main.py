@@ -815,8 +815,9 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
         "benchmark",
         help="the paper's grid of methods x tasks x seeds (resumable), learning curves and docs/results.md",
         description="Run every run of a profile through `sb3-skip train` (each its own process), skipping runs "
-        "already finished in --out; a killed run restarts from scratch. Then write results.csv, summary.csv, "
-        "curves.csv, curves.png and results.md (and --docs).",
+        "already finished in --out; a killed run restarts from scratch, and a finished run asked for with more "
+        "--env-steps goes on from its final model and replay buffer (made with --train-args=--save-replay-buffer). "
+        "Then write results.csv, summary.csv, curves.csv, curves.png and results.md (and --docs).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument(
@@ -847,7 +848,12 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--methods", nargs="+", default=None, help="only these methods")
     parser.add_argument("--tasks", nargs="+", default=None, help="only these task codes (m k mk kb mkb kbc)")
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help="other seeds")
-    parser.add_argument("--env-steps", type=_positive_int, default=None, help="another budget per run (env steps)")
+    parser.add_argument(
+        "--env-steps",
+        type=_positive_int,
+        default=None,
+        help="another budget per run (env steps); more than a finished run's continues it",
+    )
     parser.add_argument(
         "--train-args",
         type=shlex.split,
