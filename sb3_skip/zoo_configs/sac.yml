@@ -8,6 +8,8 @@
 # uses the skills' measured prior_divergence (docs/design.md section 6), e.g. -params target_divergence:"'auto'".
 # prior_std_scale: the prior's std times this, for the warm-up, the actor's start and the divergence: the
 # default skills' prior is narrow (beta 1e-4), and at 1 the agent never found mk's kettle (docs/design.md section 6).
+# buffer_size: n_timesteps, so a run within the budget never overwrites a row and trains as with any larger
+# buffer (SB3 samples the filled rows only), in a seventh of the memory of 1M (observations are float64).
 
 KitchenMicrowave-v0:
   n_timesteps: 150000
@@ -17,7 +19,7 @@ KitchenMicrowave-v0:
   prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
-  buffer_size: 1000000
+  buffer_size: 150000
   batch_size: 256
   learning_starts: 5000
   gamma: 0.99
@@ -39,7 +41,7 @@ KitchenKettle-v0:
   prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
-  buffer_size: 1000000
+  buffer_size: 150000
   batch_size: 256
   learning_starts: 5000
   gamma: 0.99
@@ -61,7 +63,7 @@ KitchenMicrowaveKettle-v0:
   prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
-  buffer_size: 1000000
+  buffer_size: 150000
   batch_size: 256
   learning_starts: 5000
   gamma: 0.99
@@ -83,7 +85,7 @@ KitchenKettleBottomBurner-v0:
   prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
-  buffer_size: 1000000
+  buffer_size: 150000
   batch_size: 256
   learning_starts: 5000
   gamma: 0.99
@@ -105,7 +107,7 @@ KitchenMicrowaveKettleBottomBurner-v0:
   prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
-  buffer_size: 1000000
+  buffer_size: 150000
   batch_size: 256
   learning_starts: 5000
   gamma: 0.99
@@ -127,7 +129,7 @@ KitchenKettleBottomBurnerSlideCabinet-v0:
   prior_std_scale: 2.0
   alpha_init: 1.0
   learning_rate: !!float 3e-4
-  buffer_size: 1000000
+  buffer_size: 150000
   batch_size: 256
   learning_starts: 5000
   gamma: 0.99
