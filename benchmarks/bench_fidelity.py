@@ -3,7 +3,7 @@
 Usage:
   python benchmarks/bench_fidelity.py --skills skip=skills.pt none=skills_none.pt oracle=skills_oracle.pt \
       [--demos 20] [--episodes 50] [--dataset data/kitchen-noisy-v0] [--action-noise X] [--workers 2] \
-      [--skip-demos K] [--episode-seed S] [--refine-steps K] [--pace steady|brisk] [--out fidelity.json] \
+      [--skip-demos K] [--episode-seed S] [--refine-steps K] [--pace PACE] [--subtasks S ...] [--out fidelity.json] \
       [--merge EARLIER.json ...]
 
 ``--merge`` prints earlier ``--out`` files' checkpoints beside the new ones (demonstration seeds and
@@ -126,15 +126,17 @@ def evaluate_fidelity(
     episode_seed: int = EPISODE_SEED,
     refine_steps: int = 0,
     pace: str = "steady",
+    subtasks: list[str] | None = None,
 ) -> tuple[dict, dict]:
     """(a), (b) and (c) for each named checkpoint: ``{name: {"subtasks": {...}, "tasks": {...}}}``; and
     the expert's noise floor of (b) by subtask. ``action_noise``: the demonstrations' (the dataset's);
     ``skip_demos``: each subtask's first demonstrations left out; ``episode_seed``: (c)'s first seed;
     ``refine_steps``: gradient steps refining the posterior means of (a) and (b) (0: none); ``pace``: the
-    demonstrating expert's."""
-    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos, refine_steps, pace) for n, p in skills.items() for s in SUBTASKS]
+    demonstrating expert's; ``subtasks``: those (a) and (b) measure (default: all seven)."""
+    subtasks = list(subtasks or SUBTASKS)
+    subtask_jobs = [(n, p, s, demos, action_noise, skip_demos, refine_steps, pace) for n, p in skills.items() for s in subtasks]
     task_jobs = [(n, p, t, episodes, episode_seed) for n, p in skills.items() for t in TASK_CODES]
-    floor_jobs = [(s, demos, action_noise, skip_demos, pace) for s in SUBTASKS]
+    floor_jobs = [(s, demos, action_noise, skip_demos, pace) for s in subtasks]
     with mp.get_context("fork").Pool(workers) as pool:
         floor = {row["subtask"]: row for row in pool.map(_floor_job, floor_jobs, chunksize=1)}
         subtask_rows = pool.map(_subtask_job, subtask_jobs, chunksize=1)
@@ -152,6 +154,8 @@ def evaluate_fidelity(
 def print_fidelity(results: dict, floor: dict | None = None) -> None:
     """One table per measurement, checkpoints side by side (and the expert's noise floor of (b))."""
     names = list(results)
+    # The subtasks every checkpoint was measured on (--subtasks may have narrowed them).
+    measured = [s for s in SUBTASKS if all(s in r["subtasks"] for r in results.values())]
     refined = [f"{n} ({r['refine_steps']} steps)" for n, r in results.items() if r.get("refine_steps")]
     if refined:
         print(f"Posterior means refined on each window's objective for: {', '.join(refined)}; the others: the network's.\n")
@@ -163,11 +167,11 @@ def print_fidelity(results: dict, floor: dict | None = None) -> None:
 
     print("(a) posterior replay from the start state: demonstrations whose subtask the replay completes")
     print(f"{'subtask':<16}{head}")
-    for s in SUBTASKS:
+    for s in measured:
         row(s, [f"{r['subtasks'][s]['replay_completed']}/{r['subtasks'][s]['demonstrations']}" for r in results.values()])
     print("\n(b) one skill from each window's recorded start: end-effector error, cm, median / 90th percentile")
     print(f"{'subtask':<16}{head}" + (f"{'expert noise floor':>22}" if floor else ""))
-    for s in SUBTASKS:
+    for s in measured:
         cells = "".join(
             f"{r['subtasks'][s]['ee_error_cm_median']:.2f} / {r['subtasks'][s]['ee_error_cm_p90']:.2f}".rjust(
                 max(width, len(n) + 2)
@@ -183,12 +187,12 @@ def print_fidelity(results: dict, floor: dict | None = None) -> None:
         low_high = result.get("ee_error_cm_median_interval")
         return "-" if low_high is None else f"{low_high[0]:.2f} - {low_high[1]:.2f}"
 
-    for s in SUBTASKS:
+    for s in measured:
         cells = "".join(interval(r["subtasks"][s]).rjust(max(width, len(n) + 2)) for n, r in results.items())
         print(f"{s:<16}{cells}" + (interval(floor[s]).rjust(22) if floor else ""))
     print("\n(b) gripper-opening error, cm, median / 90th percentile")
     print(f"{'subtask':<16}{head}")
-    for s in SUBTASKS:
+    for s in measured:
         row(
             s,
             [
@@ -243,6 +247,14 @@ def main() -> None:
         default=None,
         help="the demonstrating expert's pace (default: --dataset's expert_pace, else steady)",
     )
+    parser.add_argument(
+        "--subtasks",
+        nargs="+",
+        choices=list(SUBTASKS),
+        default=None,
+        metavar="SUBTASK",
+        help="measure (a) and (b) on these subtasks only (default: all seven)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="JSON file for the results")
     args = parser.parse_args()
@@ -294,7 +306,7 @@ def main() -> None:
         parser.error(f"--refine-steps needs closed-loop skills; {', '.join(open_loop)} decode open loop.")
     if args.dataset:
         fidelity.check_seeds_unused(
-            [s for sub in SUBTASKS for s in fidelity.fidelity_seeds(sub, args.skip_demos + args.demos)],
+            [s for sub in args.subtasks or SUBTASKS for s in fidelity.fidelity_seeds(sub, args.skip_demos + args.demos)],
             dataset_seeds(args.dataset),
         )
     start = time.perf_counter()
@@ -309,6 +321,7 @@ def main() -> None:
             args.episode_seed,
             args.refine_steps,
             args.pace,
+            args.subtasks,
         )
         if skills
         else ({}, None)
