@@ -57,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, required=True)
     parser.add_argument("--env-steps", type=int, required=True, help="the run's budget in env steps")
     parser.add_argument("--label-budget", type=int, default=1000)
+    parser.add_argument("--query-batch", type=int, default=128, help="queries per session (preference runs)")
     parser.add_argument("--run", required=True, help="the zoo run folder (evaluations.npz, 0.monitor.csv)")
     parser.add_argument("--labels", type=int, default=None, help="labels the run used (preference runs)")
     parser.add_argument("--final-json", nargs=2, default=None, metavar=("DET", "STOCH"), help="sb3-skip evaluate --json files")
@@ -79,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         args.seed,
         args.env_steps,
         label_budget=args.label_budget,
+        query_batch=args.query_batch,
         extra=tuple(args.extra.split()),
         final_episodes=args.final_episodes if (args.final_json or args.final) else 0,
     )
