@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from sb3_skip.benchmark import METHODS, PROFILES, ResultsStore, build_grid, run_benchmark, train_command
-from sb3_skip.benchmark.report import aggregate, check_claims
+from sb3_skip.benchmark.report import aggregate, check_claims, results_markdown
 from sb3_skip.benchmark.skills import prepare_skills
 from sb3_skip.cli.main import build_parser
 
@@ -268,6 +268,9 @@ def test_the_label_curve_spreads_each_budget_over_five_sessions_alone_and_with_e
     assert budgets["skip-l50"] == budgets["surf-l50"] == (50, 10) and budgets["skip-l400"] == (400, 80)
     # Five sessions of the batch cover the budget, four do not (200k env steps hold five).
     assert all(4 * batch < labels <= 5 * batch for labels, batch in budgets.values())
+    # Its report names each method's own budget, not the profile's.
+    text = results_markdown([], PROFILES["labels"], specs, [], "curves.png")
+    assert "execution labels per run: 50, 100, 200, 400 (each method's own)" in text and "1,000" not in text
 
 
 def test_bad_grid_input_is_a_clear_error(tmp_path):

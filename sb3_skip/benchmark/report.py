@@ -284,6 +284,14 @@ def _final_models_markdown(table: list[dict[str, Any]], specs: list[RunSpec]) ->
     return lines
 
 
+def _label_budgets(specs: Sequence[RunSpec], profile: Profile) -> str:
+    """The grid's execution-label budgets in words: the profile's, or each run's own (the label curve)."""
+    if any(METHODS[s.method].labels for s in specs):
+        budgets = sorted({s.label_budget for s in specs})
+        return f"execution labels per run: {', '.join(f'{b:,}' for b in budgets)} (each method's own)"
+    return f"{profile.label_budget:,} execution labels per preference run (x3 for SkiP 3x)"
+
+
 def results_markdown(
     results: list[dict[str, Any]], profile: Profile, specs: list[RunSpec], commands: list[str], figure: str
 ) -> str:
@@ -309,7 +317,7 @@ def results_markdown(
         "",
         f"Grid: profile **{profile.name}**, methods {', '.join(grid['methods'])}; tasks {', '.join(grid['tasks'])}; "
         f"seeds {', '.join(map(str, grid['seeds']))}; **{grid['env_steps']:,} env steps per run**; "
-        f"{profile.label_budget:,} execution labels per preference run (x3 for SkiP 3x). "
+        f"{_label_budgets(specs, profile)}. "
         f"{len(results)} of {grid['runs']} runs finished.",
         "",
         f"The profile: {profile.note}"
