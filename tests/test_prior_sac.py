@@ -91,7 +91,6 @@ def test_prior_sac_learns_and_round_trips_through_save_load(skills, tmp_path):
     assert not any(p.requires_grad for p in loaded.policy.prior.parameters())
 
 
-
 def test_a_buffer_larger_than_the_run_changes_nothing_but_memory(skills):
     # sac.yml sizes its buffer to the default budget (n_timesteps): every run within it trains as with a
     # larger one, since SB3 samples only the filled rows.
@@ -104,6 +103,7 @@ def test_a_buffer_larger_than_the_run_changes_nothing_but_memory(skills):
     for a, b in zip(trained[0].policy.parameters(), trained[1].policy.parameters()):
         th.testing.assert_close(a, b, rtol=0, atol=0)
     th.testing.assert_close(trained[0].log_alpha, trained[1].log_alpha, rtol=0, atol=0)
+
 
 def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
     model = _model(skills, target_divergence=0.0, learning_starts=10)
