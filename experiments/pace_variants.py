@@ -11,9 +11,10 @@ variant changes the recipes for the duration of its measurement only (the packag
 - ``fast-carry``: the kettle is carried to its burner at 0.035 m / step (the recipe's 0.025);
 - ``all``: the three together;
 - ``knob-descent-20``: the burners' descent onto the knob ends after 20 steps, as at the steady pace
-  (brisk: 10), the rest of the brisk pace kept (does the shorter descent cost the horizons anything?).
+  (brisk: 10), the rest of the brisk pace kept (does the shorter descent cost the horizons anything?):
+  the pace ``brisk-full-descent`` with the recipes unchanged.
 
-Printed per variant and task (``demonstration_pace.task_pace``, brisk pace, the dataset's action noise):
+Printed per variant and task (``demonstration_pace.task_pace``, the variant's pace, the dataset's action noise):
 when each subtask counts, and how many demonstrations did the whole task within the horizon.
 """
 
@@ -39,7 +40,9 @@ from sb3_skip.experts.motion import MotionContext  # noqa: E402
 
 #: The recipe changes, composable.
 CHANGES = ("no-burner-retreat", "microwave-0.47", "fast-carry")
-VARIANTS = {"base": (), **{name: (name,) for name in CHANGES}, "all": CHANGES, "knob-descent-20": ("knob-descent-20",)}
+VARIANTS = {"base": (), **{name: (name,) for name in CHANGES}, "all": CHANGES, "knob-descent-20": ()}
+#: The pace a variant is measured at (the others: brisk).
+VARIANT_PACES = {"knob-descent-20": "brisk-full-descent"}
 
 
 @contextlib.contextmanager
@@ -65,14 +68,11 @@ def changed_recipes(changes: tuple[str, ...]) -> Iterator[None]:
             return (yield from saved_door(ctx, subtask, *args, **kwargs))
 
         recipes._door = door
-    if "fast-carry" in changes or "knob-descent-20" in changes:
+    if "fast-carry" in changes:
 
         def move(self, pos, rot, grip=recipes.OPEN, speed=None, tol=0.01, rot_tol=0.08, timeout=60):
-            # Each is the only move with these settings: the kettle's carry, the brisk knob descent.
-            if "fast-carry" in changes and speed == 0.025 and timeout == 40:
+            if speed == 0.025 and timeout == 40:  # the only move with these settings: the kettle's carry
                 speed = 0.035
-            if "knob-descent-20" in changes and speed == 0.02 and tol == 0.006 and timeout == 10:
-                timeout = 20
             return (yield from saved_move(self, pos, rot, grip, speed, tol, rot_tol, timeout))
 
         MotionContext.move = move
@@ -91,9 +91,10 @@ def main() -> None:
     args = parser.parse_args()
     env = KitchenTaskEnv(SUBTASKS)
     for name in args.variants:
+        pace = VARIANT_PACES.get(name, "brisk")
         with changed_recipes(VARIANTS[name]):
             for code in args.tasks:
-                print(f"[{name}] " + task_pace(env, code, args.demos, args.seed, DEMO_ACTION_NOISE, "brisk"), flush=True)
+                print(f"[{name}] " + task_pace(env, code, args.demos, args.seed, DEMO_ACTION_NOISE, pace), flush=True)
 
 
 if __name__ == "__main__":

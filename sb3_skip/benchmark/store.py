@@ -54,9 +54,7 @@ class ResultsStore:
     def extends(self, spec: RunSpec) -> RunSpec | None:
         """The finished run that ``spec`` continues: same settings but fewer env steps (else None)."""
         stored = self.finished_spec(spec.run_id)
-        if stored is None or stored.env_steps >= spec.env_steps:
-            return None
-        return stored if replace(stored, env_steps=spec.env_steps) == spec else None
+        return stored if stored is not None and _continued_by(stored, spec) else None
 
     def is_finished(self, spec: RunSpec) -> bool:
         """Whether the run is finished here; a finished run with other settings is an error, not a match.
@@ -65,7 +63,7 @@ class ResultsStore:
         (:meth:`extends`).
         """
         stored_spec = self.finished_spec(spec.run_id)
-        if stored_spec is None or self.extends(spec) is not None:
+        if stored_spec is None or _continued_by(stored_spec, spec):
             return False
         stored = stored_spec.to_dict()
         if stored != spec.to_dict():
@@ -99,3 +97,8 @@ class ResultsStore:
             with open(path) as f:
                 out.append(json.load(f))
         return out
+
+
+def _continued_by(stored: RunSpec, spec: RunSpec) -> bool:
+    """Whether ``spec`` is the finished run ``stored`` with a larger budget (a continuation)."""
+    return stored.env_steps < spec.env_steps and replace(stored, env_steps=spec.env_steps) == spec
