@@ -12,6 +12,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sb3_skip.benchmark import METHODS, PROFILES, ResultsStore, build_grid, run_benchmark, train_command
@@ -62,6 +63,7 @@ FAKE_TRAIN = textwrap.dedent(
         prefs.mkdir(parents=True, exist_ok=True)
         with open(prefs / "parts.txt", "a") as f:
             f.write(f"{start}\\n")
+        print(f"PreferenceCallback: session 1 at {start + args.n} steps")
     if os.environ.get("FAKE_FAIL_LATE") and os.environ["FAKE_FAIL_LATE"] in " ".join(sys.argv):
         sys.exit(4)  # killed after writing part of its outputs
     # A known curve: success rises with steps; the "skip" skills reach 1, the "none" skills stay at 0.
@@ -188,6 +190,16 @@ def test_more_env_steps_continue_a_finished_run_and_a_killed_continuation_retrie
     assert result["eval"]["env_steps"] == [10_000, 20_000, 30_000, 40_000, 50_000]
     assert result["train"]["env_steps"] == [100, 200, 300, 400, 500, 20_100, 20_200, 20_300, 20_400, 20_500]
     assert (zoo / "preferences-before-part2" / "preferences").is_dir()  # kept out of git with zoo/
+    # What analysis needs of each part is kept beside result.json, outside the ignored zoo folder.
+    assert (tmp_path / "results" / ".gitignore").read_text().splitlines()[-2:] == ["runs/*/zoo/", "runs/*/train.log"]
+    for name in ("0.monitor.csv", "evaluations.npz", "part2-0.monitor.csv", "part2-evaluations.npz"):
+        assert (folder / name).is_file(), name
+    assert np.load(folder / "part2-evaluations.npz")["timesteps"].tolist() == [3000, 4000, 5000]
+    assert (folder / "sessions.txt").read_text().splitlines() == [
+        "PreferenceCallback: session 1 at 2000 steps",
+        "PreferenceCallback: session 1 at 5000 steps",  # the killed attempt's, left in the log
+        "PreferenceCallback: session 1 at 5000 steps",
+    ]
 
 
 def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):

@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -37,6 +38,10 @@ ZOO_FOLDER = "zoo"
 PARTS_FILE = "parts.json"
 #: The learned-reward state folders a run keeps under its zoo folder (``sb3-skip train``'s defaults).
 PREFERENCE_FOLDERS = ("preferences", "sparse_reward")
+#: Lines of ``train.log`` kept in ``train_log_tail.txt``.
+LOG_TAIL_LINES = 80
+#: A teacher callback's line for a query session or a resumed state (``PreferenceCallback: session 3 at ...``).
+SESSION_LINE = re.compile(r"^\w+Callback: (session|resumed) ")
 
 
 def _zoo_run_folder(run_dir: Path, spec: RunSpec) -> Path:
@@ -154,6 +159,31 @@ def read_curves(zoo_dir: Path | Sequence[tuple[Path, int]], spec: RunSpec) -> di
         "final_success": float(np.mean(last_success)) if last_success else None,
         "best_success": max(evaluation["success"]) if evaluation["success"] else None,
     }
+
+
+def keep_small_files(run_dir: Path, parts: Sequence[tuple[Path, int]]) -> None:
+    """Copy a finished run's small files out of its zoo folder, beside ``result.json``.
+
+    The zoo folder (models, replay buffer: ~150 MB) stays out of version control (the store's
+    ``.gitignore``); what analysis needs of it stays in: each part's monitor CSV and
+    ``evaluations.npz`` (the first part's as ``0.monitor.csv``, ``evaluations.npz``; part k's prefixed
+    ``partK-``), the teacher sessions of every part (``sessions.txt``) and the log's tail.
+    """
+    for number, (folder, _) in enumerate(parts, 1):
+        prefix = "" if number == 1 else f"part{number}-"
+        monitors = sorted(folder.glob("*.monitor.csv"))
+        if monitors:
+            shutil.copyfile(monitors[0], run_dir / f"{prefix}0.monitor.csv")
+        if (folder / "evaluations.npz").is_file():
+            shutil.copyfile(folder / "evaluations.npz", run_dir / f"{prefix}evaluations.npz")
+    log = run_dir / "train.log"
+    if not log.is_file():
+        return
+    lines = log.read_text(errors="replace").splitlines()
+    sessions = [line for line in lines if SESSION_LINE.match(line)]
+    if sessions:
+        (run_dir / "sessions.txt").write_text("\n".join(sessions) + "\n")
+    (run_dir / "train_log_tail.txt").write_text("\n".join(lines[-LOG_TAIL_LINES:]) + "\n")
 
 
 def _wait(process: subprocess.Popen) -> tuple[int, float | None]:
@@ -292,6 +322,7 @@ def run_one(
             if result[key] is not None and earlier.get(key) is not None:
                 result[key] = round(result[key] + earlier[key], 1)
         write_json(run_dir / PARTS_FILE, [{"zoo_dir": str(f.relative_to(run_dir)), "start": s} for f, s in parts])
+    keep_small_files(run_dir, parts or run_parts(run_dir, spec))
     store.finish(spec, result)
     return result
 

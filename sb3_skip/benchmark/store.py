@@ -21,6 +21,13 @@ from sb3_skip.common.atomic import atomic_write_bytes
 
 RESULT_FILE = "result.json"
 SPEC_FILE = "spec.json"
+#: What a store keeps out of version control: each run's zoo folder (models, replay buffer) and full log;
+#: the runner copies the small files analysis needs beside ``result.json`` (``runner.keep_small_files``).
+GITIGNORE = """# A run's zoo folder (models, replay state) and full log stay out; its result.json, spec.json and final
+# evaluations are kept, with the monitor, evaluations, sessions and log tail copied beside them.
+runs/*/zoo/
+runs/*/train.log
+"""
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -38,6 +45,8 @@ class ResultsStore:
         self.root = Path(root)
         self.runs_dir = self.root / "runs"
         self.runs_dir.mkdir(parents=True, exist_ok=True)
+        if not (self.root / ".gitignore").exists():
+            atomic_write_bytes(GITIGNORE.encode(), self.root / ".gitignore")
 
     def run_dir(self, run_id: str) -> Path:
         return self.runs_dir / check_run_id(run_id)
