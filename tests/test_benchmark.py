@@ -18,6 +18,7 @@ import pytest
 from sb3_skip.benchmark import METHODS, PROFILES, ResultsStore, build_grid, run_benchmark, train_command
 from sb3_skip.benchmark.report import aggregate, check_claims, results_markdown
 from sb3_skip.benchmark.skills import prepare_skills
+from sb3_skip.benchmark.train_log import log_tables
 from sb3_skip.cli.main import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,6 +65,7 @@ FAKE_TRAIN = textwrap.dedent(
         with open(prefs / "parts.txt", "a") as f:
             f.write(f"{start}\\n")
         print(f"PreferenceCallback: session 1 at {start + args.n} steps")
+    print("-" * 24 + "\\n| time/ | |\\n|    total_timesteps | %d |\\n| train/ | |\\n|    alpha | 0.5 |\\n" % (start + args.n) + "-" * 24)
     if os.environ.get("FAKE_FAIL_LATE") and os.environ["FAKE_FAIL_LATE"] in " ".join(sys.argv):
         sys.exit(4)  # killed after writing part of its outputs
     # A known curve: success rises with steps; the "skip" skills reach 1, the "none" skills stay at 0.
@@ -200,6 +202,40 @@ def test_more_env_steps_continue_a_finished_run_and_a_killed_continuation_retrie
         "PreferenceCallback: session 1 at 5000 steps",  # the killed attempt's, left in the log
         "PreferenceCallback: session 1 at 5000 steps",
     ]
+    scalars = (folder / "train_scalars.csv").read_text().splitlines()
+    assert scalars == ["time/total_timesteps,train/alpha", "2000.0,0.5", "5000.0,0.5", "5000.0,0.5"]
+
+
+SB3_LOG = """
+Eval num_timesteps=1000, episode_reward=0.00 +/- 0.00
+------------------------------------
+| preferences/          |          |
+|    labels             | 128      |
+| rollout/              |          |
+|    subtasks_completed | 0.25     |
+| time/                 |          |
+|    total_timesteps    | 1000     |
+| train/                |          |
+|    alpha              | 0.991    |
+|    divergence         | 2.5      |
+------------------------------------
+PreferenceCallback: session 1 at 5000 steps: 128 new labels
+-------------------------
+| time/ | |
+|    total_timesteps | 1080 |
+| train/ | |
+|    alpha | 0.98 |
+-------------------------
+"""
+
+
+def test_the_scalars_of_sb3_s_printed_tables_are_read_back_by_section_and_key():
+    tables = log_tables(SB3_LOG.splitlines())
+    assert tables == [
+        {"preferences/labels": 128, "rollout/subtasks_completed": 0.25, "time/total_timesteps": 1000,
+         "train/alpha": 0.991, "train/divergence": 2.5},
+        {"time/total_timesteps": 1080, "train/alpha": 0.98},
+    ]  # fmt: skip
 
 
 def test_results_aggregate_into_the_table_plot_and_report(tmp_path, fake):

@@ -31,6 +31,7 @@ import numpy as np
 
 from sb3_skip.benchmark.grid import METHODS, RunSpec, train_command
 from sb3_skip.benchmark.store import RESULT_FILE, ResultsStore, write_json
+from sb3_skip.benchmark.train_log import write_log_scalars
 
 #: Folder of a run's zoo outputs (``-f``), inside the run folder.
 ZOO_FOLDER = "zoo"
@@ -167,7 +168,8 @@ def keep_small_files(run_dir: Path, parts: Sequence[tuple[Path, int]]) -> None:
     The zoo folder (models, replay buffer: ~150 MB) stays out of version control (the store's
     ``.gitignore``); what analysis needs of it stays in: each part's monitor CSV and
     ``evaluations.npz`` (the first part's as ``0.monitor.csv``, ``evaluations.npz``; part k's prefixed
-    ``partK-``), the teacher sessions of every part (``sessions.txt``) and the log's tail.
+    ``partK-``), the teacher sessions of every part (``sessions.txt``), the scalars SB3 logged (alpha, the
+    divergence, the losses: ``train_scalars.csv``) and the log's tail.
     """
     for number, (folder, _) in enumerate(parts, 1):
         prefix = "" if number == 1 else f"part{number}-"
@@ -184,6 +186,7 @@ def keep_small_files(run_dir: Path, parts: Sequence[tuple[Path, int]]) -> None:
     if sessions:
         (run_dir / "sessions.txt").write_text("\n".join(sessions) + "\n")
     (run_dir / "train_log_tail.txt").write_text("\n".join(lines[-LOG_TAIL_LINES:]) + "\n")
+    write_log_scalars(log, run_dir / "train_scalars.csv")
 
 
 def _wait(process: subprocess.Popen) -> tuple[int, float | None]:

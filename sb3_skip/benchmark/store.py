@@ -24,7 +24,7 @@ SPEC_FILE = "spec.json"
 #: What a store keeps out of version control: each run's zoo folder (models, replay buffer) and full log;
 #: the runner copies the small files analysis needs beside ``result.json`` (``runner.keep_small_files``).
 GITIGNORE = """# A run's zoo folder (models, replay state) and full log stay out; its result.json, spec.json and final
-# evaluations are kept, with the monitor, evaluations, sessions and log tail copied beside them.
+# evaluations are kept, with the monitor, evaluations, sessions, logged scalars and log tail copied beside them.
 runs/*/zoo/
 runs/*/train.log
 """
