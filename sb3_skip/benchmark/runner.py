@@ -186,7 +186,7 @@ def keep_small_files(run_dir: Path, parts: Sequence[tuple[Path, int]]) -> None:
     if sessions:
         (run_dir / "sessions.txt").write_text("\n".join(sessions) + "\n")
     (run_dir / "train_log_tail.txt").write_text("\n".join(lines[-LOG_TAIL_LINES:]) + "\n")
-    write_log_scalars(log, run_dir / "train_scalars.csv")
+    write_log_scalars(lines, run_dir / "train_scalars.csv")
 
 
 def _wait(process: subprocess.Popen) -> tuple[int, float | None]:

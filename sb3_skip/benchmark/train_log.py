@@ -51,13 +51,12 @@ def log_tables(lines: Iterable[str]) -> list[dict[str, float]]:
     return tables
 
 
-def write_log_scalars(log: Path, out: Path) -> int:
-    """Write the tables of the log ``log`` to the CSV ``out``, one row per table, columns in first-seen order.
+def write_log_scalars(lines: Iterable[str], out: Path) -> int:
+    """Write the tables in a log's ``lines`` to the CSV ``out``, one row per table, columns in first-seen order.
 
     :return: the number of rows written (0: no table, and no file is written)
     """
-    with open(log, errors="replace") as f:
-        tables = log_tables(f)
+    tables = log_tables(lines)
     if not tables:
         return 0
     columns: dict[str, None] = {}
