@@ -111,6 +111,25 @@ def test_alpha_rises_when_the_policy_strays_from_the_prior(skills):
     assert model.log_alpha.item() > 0.0  # started at log(1) = 0; divergence > target raises alpha
 
 
+def test_alpha_max_holds_the_tuned_alpha_below_its_ceiling_and_round_trips(skills, tmp_path):
+    # The divergence stays above a target of 0, so the tuning raises alpha at every step.
+    free = _model(skills, target_divergence=0.0, learning_starts=10, alpha_init=0.1)
+    free.learn(total_timesteps=40)
+    capped = _model(skills, target_divergence=0.0, learning_starts=10, alpha_init=0.1, alpha_max=0.1002)
+    capped.learn(total_timesteps=40)
+    assert th.exp(free.log_alpha).item() > 0.1002
+    assert th.exp(capped.log_alpha).item() == pytest.approx(0.1002)
+    assert th.exp(_model(skills, alpha_max=0.5).log_alpha).item() == pytest.approx(0.5)  # from alpha_init 1
+    capped.save(tmp_path / "capped.zip")
+    assert PriorSAC.load(tmp_path / "capped.zip").alpha_max == 0.1002
+
+
+@pytest.mark.parametrize("alpha_max", [0.0, -1.0, "0.5", True])
+def test_an_alpha_max_that_is_not_a_positive_number_is_refused(skills, alpha_max):
+    with pytest.raises(ValueError, match="the ceiling on alpha is a number > 0"):
+        _model(skills, alpha_max=alpha_max)
+
+
 def _mean_critic_value(model, n: int = 60) -> float:
     """Mean over the buffer's first ``n`` transitions of the smaller critic's Q(s, a)."""
     obs = th.as_tensor(model.replay_buffer.observations[:n, 0], dtype=th.float32)

@@ -96,6 +96,9 @@ class PriorSAC(SAC):
         KL weight beta at extraction gives sharper posteriors, so the same skill costs more nats)
     :param alpha_init: initial alpha
     :param learn_alpha: tune alpha (else keep ``alpha_init``)
+    :param alpha_max: a ceiling on alpha (None: none), the initial value included: the tuning lowers it
+        freely while the policy stays near the prior, but cannot raise it past this when the policy strays
+        (the tuned alpha otherwise climbs to 1.5 on kb with preferences, and the first subtask is lost)
     :param kl_cap: each state's divergence is capped at this value
     :param prior_std_floor: floor on the prior's std inside the divergence (prior units)
     :param prior_std_scale: factor on the prior's std (a temperature), applied to the warm-up samples,
@@ -126,6 +129,7 @@ class PriorSAC(SAC):
         target_divergence: float | str = 5.0,
         alpha_init: float = 1.0,
         learn_alpha: bool = True,
+        alpha_max: float | None = None,
         kl_cap: float = 50.0,
         prior_std_floor: float = 0.05,
         prior_std_scale: float = 1.0,
@@ -140,6 +144,11 @@ class PriorSAC(SAC):
         self.target_divergence = target_divergence
         self.alpha_init = alpha_init
         self.learn_alpha = learn_alpha
+        if alpha_max is not None and (
+            isinstance(alpha_max, bool) or not isinstance(alpha_max, (int, float)) or not alpha_max > 0
+        ):
+            raise ValueError(f"alpha_max={alpha_max!r}: the ceiling on alpha is a number > 0, or None for none.")
+        self.alpha_max = alpha_max
         self.kl_cap = kl_cap
         self.prior_std_floor = prior_std_floor
         if isinstance(prior_fit_steps, bool) or not isinstance(prior_fit_steps, int) or prior_fit_steps < 0:
@@ -173,7 +182,8 @@ class PriorSAC(SAC):
     def _setup_model(self) -> None:
         super()._setup_model()
         # alpha replaces SAC's entropy coefficient.
-        self.log_alpha = th.log(th.ones(1, device=self.device) * self.alpha_init).requires_grad_(self.learn_alpha)
+        alpha = min(self.alpha_init, self.alpha_max) if self.alpha_max is not None else self.alpha_init
+        self.log_alpha = th.log(th.ones(1, device=self.device) * alpha).requires_grad_(self.learn_alpha)
         self.alpha_optimizer = th.optim.Adam([self.log_alpha], lr=self.lr_schedule(1)) if self.learn_alpha else None
         if self._skills is not None:
             self.policy.load_prior_weights(prior_state_dict(self._skills))
@@ -267,6 +277,9 @@ class PriorSAC(SAC):
                 self.alpha_optimizer.zero_grad()
                 alpha_loss.backward()
                 self.alpha_optimizer.step()
+                if getattr(self, "alpha_max", None) is not None:  # a model saved before the ceiling existed has none
+                    with th.no_grad():
+                        self.log_alpha.clamp_(max=math.log(self.alpha_max))
                 alpha_losses.append(alpha_loss.item())
 
             with th.no_grad():
