@@ -11,6 +11,9 @@ after it, and so on. Two numbers per group: the ensemble mean (what the preferen
 the RL reward, that plus the model's ``reward_offset``. The kitchen episode terminates when the
 last subtask completes, so if the RL reward of idling after the second-to-last subtask is above 0,
 completing the last one forfeits it every step until the time limit.
+
+Then the labels by the furthest stage either segment of a pair reaches: how many pairs, and the share
+answered "equal" (a pair of segments that both stay before a subtask ties unless one moves its joints).
 """
 
 from __future__ import annotations
@@ -45,6 +48,15 @@ def rewards_by_stage(pref_dir: Path) -> tuple[dict[tuple[int, int], np.ndarray],
     return {k: np.asarray(v) for k, v in sorted(groups.items())}, model.reward_offset, len(segments)
 
 
+def ties_by_stage(pref_dir: Path) -> dict[int, tuple[int, float]]:
+    """Per furthest stage reached by either segment of a labelled pair: the pairs and their share of "equal"."""
+    pairs: dict[int, list[bool]] = {}
+    for query in PreferenceStore(pref_dir / "preferences.db").answered_queries():
+        furthest = int(max(query.seg0.stages.max(), query.seg1.stages.max()))
+        pairs.setdefault(furthest, []).append(query.label == 0.5)
+    return {stage: (len(equal), float(np.mean(equal))) for stage, equal in sorted(pairs.items())}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("pref_dirs", nargs="+", type=Path, help="preference folders of runs")
@@ -59,6 +71,9 @@ def main() -> None:
                 f"  {before} -> {after:<3} {len(values):>11} {values.mean():>+7.2f} {p10:>+7.2f} {p90:>+7.2f} "
                 f"{values.mean() + offset:>+17.2f}"
             )
+        print(f"  {'furthest stage of a pair':<25} {'pairs':>6} {'equal':>7}")
+        for stage, (count, equal) in ties_by_stage(pref_dir).items():
+            print(f"  {stage:<25} {count:>6} {equal:>7.0%}")
 
 
 if __name__ == "__main__":

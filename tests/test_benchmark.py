@@ -301,7 +301,7 @@ def test_grid_commands_are_valid_sb3_skip_train_commands(tmp_path):
 def test_the_label_curve_spreads_each_budget_over_five_sessions_alone_and_with_each_addition(tmp_path):
     parser = build_parser()
     specs = build_grid(PROFILES["labels"])
-    assert len(specs) == 16 * 3 * 3 and {s.task for s in specs} == {"m", "k", "mk"}
+    assert len(specs) == 20 * 3 * 3 and {s.task for s in specs} == {"m", "k", "mk"}
     assert {s.env_steps for s in specs} == {200_000} and {s.final_episodes for s in specs} == {50}
     budgets = {}
     for spec in specs:
@@ -318,7 +318,34 @@ def test_the_label_curve_spreads_each_budget_over_five_sessions_alone_and_with_e
     assert all(4 * batch < labels <= 5 * batch for labels, batch in budgets.values())
     # Its report names each method's own budget, not the profile's.
     text = results_markdown([], PROFILES["labels"], specs, [], "curves.png")
-    assert "execution labels per run: 50, 100, 200, 400 (each method's own)" in text and "1,000" not in text
+    assert "execution labels per run: 50, 100, 150, 200, 400 (each method's own)" in text and "1,000" not in text
+
+
+def test_the_suite_runs_each_task_with_its_shipped_label_budget_unless_one_is_given(tmp_path):
+    parser = build_parser()
+    suite = PROFILES["suite"]
+    shipped = {(s.method, s.task): (s.label_budget, s.query_batch) for s in build_grid(suite)}
+    for method in ("skip", "skip-true-reward"):
+        assert shipped[method, "m"] == (150, 30) and shipped[method, "k"] == shipped[method, "mk"] == (200, 40)
+        assert shipped[method, "kb"] == shipped[method, "mkb"] == shipped[method, "kbc"] == (1000, 128)
+    spec = next(s for s in build_grid(suite, tasks=["k"], methods=["skip"]))
+    args, _ = parser.parse_known_args(train_command(spec, tmp_path / "zoo", None))
+    assert (args.label_budget, args.query_batch) == (200, 40)
+    # A given budget pins every run (a store made before a task's budget changed goes on with it) ...
+    pinned = build_grid(suite, label_budget=1000, query_batch=128)
+    cli = parser.parse_args(["benchmark", "--profile", "suite", "--label-budget", "1000", "--query-batch", "128"])
+    assert (cli.label_budget, cli.query_batch) == (1000, 128)
+    assert {(s.label_budget, s.query_batch) for s in pinned} == {(1000, 128)}
+    # ... and a method's own budget (the label curve's) is kept; SkiP 3x triples the given one.
+    assert {(s.label_budget, s.query_batch) for s in build_grid(PROFILES["labels"], methods=["skip-l50"], label_budget=999)} == {
+        (50, 10)
+    }
+    assert {s.label_budget for s in build_grid(PROFILES["paper"], methods=["skip-3x"], tasks=["k"])} == {3000}
+    text = results_markdown([], suite, build_grid(suite), [], "curves.png")
+    assert (
+        "execution labels per preference run as shipped (preferences.yml): 1,000 on kb, mkb, kbc; 200 on k, mk; 150 on m" in text
+    )
+    assert "1,000 execution labels per preference run" in results_markdown([], suite, pinned, [], "curves.png")
 
 
 def test_bad_grid_input_is_a_clear_error(tmp_path):
@@ -428,7 +455,10 @@ def test_a_run_made_by_hand_is_recorded_and_reported_with_its_own_settings(tmp_p
     assert result["wall_s"] is None  # not measured here: no made-up time
     assert result["final_model"]["stochastic"]["mean_subtasks"] == 0.9
     text = write_report(store, PROFILES["suite"], build_grid(PROFILES["suite"]), ["sb3-skip benchmark"]).read_text()
-    assert "Measured with other settings than this grid's (1 runs" in text and "skip__k__seed0 (env_steps 20000)" in text
+    assert (
+        "Measured with other settings than this grid's (1 runs" in text
+        and "skip__k__seed0 (env_steps 20000, label_budget 1000, query_batch 128)" in text
+    )
     assert "| k | SkiP | 1 | 20,000 | 1.00 +- 0.00 | 1.00 | 100% +- 0% | 0.90 +- 0.00 | 0.90 | 90% +- 0% |" in text
     with pytest.raises(SystemExit):  # not a zoo run folder
         record_run.main([*argv, "--run", str(tmp_path)])

@@ -35,7 +35,8 @@ def test_the_resolved_entry_adds_the_reward_wrapper_after_the_skill_env_and_the_
     assert entry["callback"][0] == "sb3_skip.callbacks.TaskProgressCallback"
     callback = entry["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
     assert callback["teacher"] == "mistake" and callback["label_budget"] == 300 and callback["seed"] == 3
-    assert callback["query_batch"] == 128 and callback["session_every"] == 3333 and callback["sampling"] == "disagreement"
+    # mk's block of preferences.yml sets its batch; the flag's budget wins over the block's.
+    assert callback["query_batch"] == 40 and callback["session_every"] == 3333 and callback["sampling"] == "disagreement"
     assert callback["subtasks"] == ["microwave", "kettle"] and callback["task"] == "KitchenMicrowaveKettle-v0"
     assert (
         wrapper["reward_model_path"] == callback["reward_model_path"] == str((tmp_path / "prefs" / "reward_model.pt").resolve())
@@ -64,6 +65,35 @@ def test_the_resolved_entry_adds_the_reward_wrapper_after_the_skill_env_and_the_
     )
     waiting = human["callback"][1]["sb3_skip.preferences.callback.PreferenceCallback"]
     assert waiting["min_answers"] == 20 and waiting["answer_wait_timeout"] == 60.0
+
+
+@pytest.mark.parametrize(
+    ("env_id", "shipped", "curve_method"),
+    [
+        ("KitchenMicrowave-v0", (150, 30), "skip-l150"),
+        ("KitchenKettle-v0", (200, 40), "skip-l200"),
+        ("KitchenMicrowaveKettle-v0", (200, 40), "skip-l200"),
+        ("KitchenKettleBottomBurner-v0", (1000, 128), None),
+        ("KitchenKettleBottomBurnerSlideCabinet-v0", (1000, 128), None),
+    ],
+)
+def test_each_task_trains_with_its_shipped_label_budget_the_one_the_label_curve_measured(tmp_path, env_id, shipped, curve_method):
+    from sb3_skip.benchmark.grid import METHODS
+
+    def budget(reward, skill_space=True):
+        algo = "sac" if skill_space else "atomic_sac"
+        options = {"state_dir": tmp_path / f"{reward}-{algo}"}
+        bc = None if skill_space else {"gradient_steps": 0}
+        entry = _entry(resolve_config(algo, env_id, None, tmp_path, options, bc=bc, reward=reward))
+        callback = next(iter(entry["callback"][-1].values()))
+        return callback["label_budget"], callback["query_batch"]
+
+    assert budget("preferences") == shipped
+    # The env's block sets the budget of the sparse-reward ablation and the atomic baseline too, so they compare
+    # at the same number of labels.
+    assert budget("sparse") == budget("preferences", skill_space=False) == shipped
+    if curve_method is not None:
+        assert (METHODS[curve_method].labels, METHODS[curve_method].query_batch) == shipped
 
 
 def test_preference_options_are_checked(tmp_path, capsys):

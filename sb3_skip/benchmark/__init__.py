@@ -88,6 +88,8 @@ def run_benchmark(
     seeds: list[int] | None = None,
     env_steps: int | None = None,
     train_args: list[str] | None = None,
+    label_budget: int | None = None,
+    query_batch: int | None = None,
     docs: str | Path | None = None,
     report_only: bool = False,
     command: list[str] | None = None,
@@ -106,6 +108,8 @@ def run_benchmark(
     :param seeds: other seeds
     :param env_steps: another budget per run
     :param train_args: further ``sb3-skip train`` arguments of every run (a candidate default)
+    :param label_budget: execution labels of every run without a budget of its own, instead of the profile's
+    :param query_batch: queries per session of those runs, instead of the profile's
     :param docs: also write the markdown here
     :param report_only: only regenerate the report from finished runs
     :param command: executable prefix of ``sb3-skip`` (tests)
@@ -114,7 +118,7 @@ def run_benchmark(
     if profile not in PROFILES:
         raise ValueError(f"Unknown profile {profile!r}; valid: {sorted(PROFILES)}.")
     chosen = PROFILES[profile]
-    specs = build_grid(chosen, methods, tasks, seeds, env_steps, train_args)
+    specs = build_grid(chosen, methods, tasks, seeds, env_steps, train_args, label_budget, query_batch)
     skills_dir = Path(skills_dir) if skills_dir else Path(out) / "skills"
     invocation = [
         "sb3-skip",
@@ -128,7 +132,12 @@ def run_benchmark(
         "--skills-dir",
         str(skills_dir),
     ]
-    for flag, value in (("--dataset", dataset), ("--env-steps", env_steps)):
+    for flag, value in (
+        ("--dataset", dataset),
+        ("--env-steps", env_steps),
+        ("--label-budget", label_budget),
+        ("--query-batch", query_batch),
+    ):
         if value is not None:
             invocation += [flag, str(value)]
     for flag, values in (("--methods", methods), ("--tasks", tasks), ("--seeds", seeds)):

@@ -72,7 +72,7 @@ METHODS: dict[str, Method] = {
 }
 
 #: Label budgets of the label-efficiency curve (profile ``labels``).
-LABEL_CURVE_BUDGETS = (50, 100, 200, 400)
+LABEL_CURVE_BUDGETS = (50, 100, 150, 200, 400)
 #: Query sessions the curve spreads each budget over: those of 200k env steps with the default
 #: schedule (the first at 50k, then every 33,330), which with 128 queries each is today's 640.
 LABEL_CURVE_SESSIONS = 5
@@ -119,8 +119,9 @@ class Profile:
     :param tasks: task codes (``m``, ``k``, ``mk``, ``kb``, ``mkb``, ``kbc``)
     :param seeds: seeds per method and task
     :param env_steps: training budget of every run, in env steps
-    :param label_budget: execution labels of a preference run (times the method's ``label_factor``)
-    :param query_batch: queries per session (times ``label_factor``)
+    :param label_budget: execution labels of a preference run (times the method's ``label_factor``);
+        None = each task's shipped budget (``preferences.yml``, as ``sb3-skip train`` uses it)
+    :param query_batch: queries per session (times ``label_factor``); None = each task's shipped batch
     :param eval_every: env steps between evaluations
     :param eval_episodes: deterministic evaluation episodes per evaluation
     :param final_episodes: episodes of the final model's evaluation, deterministic and stochastic
@@ -134,8 +135,8 @@ class Profile:
     tasks: tuple[str, ...]
     seeds: tuple[int, ...]
     env_steps: int
-    label_budget: int = 1000
-    query_batch: int = 128
+    label_budget: int | None = 1000
+    query_batch: int | None = 128
     eval_every: int = 10_000
     eval_episodes: int = 10
     final_episodes: int = 0
@@ -161,11 +162,12 @@ PROFILES: dict[str, Profile] = {
         tasks=tuple(TASKS),
         seeds=(0, 1, 2),
         env_steps=300_000,
-        label_budget=1000,
+        label_budget=None,
+        query_batch=None,
         final_episodes=50,
         seeds_by_method={"skip-true-reward": (0,)},
         note="The arbiter of the shipped defaults: SkiP from preferences (scripted teacher) on the six tasks, "
-        "3 seeds, 300k env steps and at most 1,000 labels per run, the skills' own prior-regularised SAC on the "
+        "3 seeds, 300k env steps and each task's shipped label budget (preferences.yml: at most 1,000), the skills' own prior-regularised SAC on the "
         "true reward beside it (seed 0; more with --seeds). Each final model is evaluated for 50 episodes, "
         "deterministic and stochastic. A run takes 50-65 minutes on one core (two side by side on 2 cores).",
     ),
@@ -176,7 +178,7 @@ PROFILES: dict[str, Profile] = {
         seeds=(0, 1, 2),
         env_steps=200_000,
         final_episodes=50,
-        note="The label-efficiency curve: SkiP from preferences at 50, 100, 200 and 400 labels, each budget "
+        note="The label-efficiency curve: SkiP from preferences at 50, 100, 150, 200 and 400 labels, each budget "
         "spread over the five query sessions of 200k env steps (today's 640 labels are 5 x 128), alone and "
         "with SURF (pseudo-labels, temporal cropping), RUNE (exploration bonus) or QPA (policy-aligned "
         "queries, hybrid replay), on the three solved tasks, 3 seeds; final models evaluated for 50 episodes, "
@@ -243,11 +245,16 @@ def build_grid(
     seeds: list[int] | None = None,
     env_steps: int | None = None,
     train_args: list[str] | None = None,
+    label_budget: int | None = None,
+    query_batch: int | None = None,
 ) -> list[RunSpec]:
     """The runs of a profile, optionally narrowed (``methods`` / ``tasks`` / ``seeds``) or resized.
 
     :param train_args: further ``sb3-skip train`` arguments of every run (e.g. ``-params KEY:VALUE``),
         to measure a candidate default: they are part of each run's spec
+    :param label_budget: execution labels of every run without a budget of its own, instead of the
+        profile's (e.g. 1000 to go on with a store made before a task's shipped budget changed)
+    :param query_batch: queries per session of those runs, instead of the profile's
 
     :return: run specs, ordered task by task, seed by seed, method by method (so a partly finished
         grid has whole comparisons first)
@@ -271,14 +278,17 @@ def build_grid(
                 if seed not in seeds_of[name]:
                     continue
                 method = METHODS[name]
+                labels, batch = _label_settings(
+                    method, code, label_budget or profile.label_budget, query_batch or profile.query_batch
+                )
                 runs.append(
                     RunSpec(
                         name,
                         code,
                         seed,
                         budget,
-                        method.labels or profile.label_budget * method.label_factor,
-                        method.query_batch or profile.query_batch * method.label_factor,
+                        labels,
+                        batch,
                         profile.eval_every,
                         profile.eval_episodes,
                         tuple(train_args or ()),
@@ -286,6 +296,21 @@ def build_grid(
                     )
                 )
     return runs
+
+
+def _label_settings(method: Method, task: str, label_budget: int | None, query_batch: int | None) -> tuple[int, int]:
+    """A run's label budget and query batch: the method's own, else the given ones times its
+    ``label_factor``; a given None is the task's shipped value (``preferences.yml``)."""
+    if None in (label_budget, query_batch) and not (method.labels and method.query_batch):
+        from sb3_skip.zoo.train import shipped_preference_settings
+
+        shipped = shipped_preference_settings(TASKS[task].env_id, skill_space=not method.atomic)
+        label_budget = label_budget or shipped["label_budget"]
+        query_batch = query_batch or shipped["query_batch"]
+    return (
+        method.labels or label_budget * method.label_factor,
+        method.query_batch or query_batch * method.label_factor,
+    )
 
 
 def train_command(spec: RunSpec, log_folder: str | Path, skills: str | None, dataset: str | None = None) -> list[str]:

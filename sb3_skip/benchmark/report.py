@@ -285,11 +285,20 @@ def _final_models_markdown(table: list[dict[str, Any]], specs: list[RunSpec]) ->
 
 
 def _label_budgets(specs: Sequence[RunSpec], profile: Profile) -> str:
-    """The grid's execution-label budgets in words: the profile's, or each run's own (the label curve)."""
+    """The grid's execution-label budgets in words: one for all, each task's, or each method's own (the label curve)."""
     if any(METHODS[s.method].labels for s in specs):
         budgets = sorted({s.label_budget for s in specs})
         return f"execution labels per run: {', '.join(f'{b:,}' for b in budgets)} (each method's own)"
-    return f"{profile.label_budget:,} execution labels per preference run (x3 for SkiP 3x)"
+    tasks_of: dict[int, list[str]] = {}
+    for spec in specs:
+        if METHODS[spec.method].reward != "true":
+            tasks = tasks_of.setdefault(spec.label_budget // METHODS[spec.method].label_factor, [])
+            tasks += [spec.task] if spec.task not in tasks else []
+    if len(tasks_of) > 1:
+        each = "; ".join(f"{budget:,} on {', '.join(tasks)}" for budget, tasks in sorted(tasks_of.items(), reverse=True))
+        return f"execution labels per preference run as shipped (preferences.yml): {each}"
+    budget = next(iter(tasks_of), profile.label_budget or 1000)
+    return f"{budget:,} execution labels per preference run (x3 for SkiP 3x)"
 
 
 def results_markdown(

@@ -419,9 +419,17 @@ def _add_train(subparsers: argparse._SubParsersAction) -> None:
     )
     _add_teacher_kwargs(prefs)
     prefs.add_argument(
-        "--label-budget", type=_positive_int, default=None, help="total queries (default 1000; sparse: queried states)"
+        "--label-budget",
+        type=_positive_int,
+        default=None,
+        help="total queries (default: preferences.yml's, 1000; m 150, k and mk 200; sparse: queried states)",
     )
-    prefs.add_argument("--query-batch", type=_positive_int, default=None, help="queries per session (default 128; also sparse)")
+    prefs.add_argument(
+        "--query-batch",
+        type=_positive_int,
+        default=None,
+        help="queries per session (default: preferences.yml's, 128; m 30, k and mk 40; also sparse)",
+    )
     prefs.add_argument(
         "--session-every",
         type=_positive_int,
@@ -862,6 +870,17 @@ def _add_benchmark(subparsers: argparse._SubParsersAction) -> None:
         'time_limits_as_terminals:True"; a single flag with an "=": --train-args=--save-replay-buffer): a '
         "candidate default measured on the grid; use another --out for each",
     )
+    parser.add_argument(
+        "--label-budget",
+        type=_positive_int,
+        default=None,
+        help="execution labels of every preference run without a budget of its own, instead of the profile's "
+        "(suite: each task's shipped budget, preferences.yml); e.g. 1000 with --query-batch 128 for a store "
+        "made before a task's shipped budget changed",
+    )
+    parser.add_argument(
+        "--query-batch", type=_positive_int, default=None, help="queries per session of those runs, instead of the profile's"
+    )
     parser.add_argument("--docs", default=None, help="also write the results markdown here, e.g. docs/results.md")
     parser.add_argument("--report-only", action="store_true", help="only rewrite the report from finished runs")
     parser.set_defaults(func=_run_benchmark)
@@ -882,6 +901,8 @@ def _run_benchmark(args: argparse.Namespace) -> int:
         seeds=args.seeds,
         env_steps=args.env_steps,
         train_args=args.train_args,
+        label_budget=args.label_budget,
+        query_batch=args.query_batch,
         docs=args.docs,
         report_only=args.report_only,
     )

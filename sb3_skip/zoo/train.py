@@ -143,17 +143,33 @@ def in_skill_space(entry: dict[str, Any]) -> bool:
     return any(str(next(iter(w)) if isinstance(w, dict) else w).endswith("SkillEnv") for w in _items(entry.get("env_wrapper")))
 
 
-def _learned_reward_settings(configs: dict[str, Any], block: str, entry: dict[str, Any], env_id: str) -> dict[str, Any]:
+def _learned_reward_settings(configs: dict[str, Any], block: str, skill_space: bool, env_id: str) -> dict[str, Any]:
     """A block of ``preferences.yml`` with its overrides: ``atomic`` (no skill env), then the env id's block.
 
     The ``sparse_reward`` block takes only the overrides of keys it has (the budget and schedule they
     share), so an env block sets the label budget of both learned rewards.
     """
     base = dict(configs[block])
-    overrides = {**({} if in_skill_space(entry) else configs.get("atomic") or {}), **(configs.get(env_id) or {})}
+    overrides = {**({} if skill_space else configs.get("atomic") or {}), **(configs.get(env_id) or {})}
     if block != "default":
         overrides = {k: v for k, v in overrides.items() if k in base}
     return {**base, **overrides}
+
+
+def _preference_configs() -> dict[str, Any]:
+    with open(CONFIG_DIR / "preferences.yml") as f:
+        return yaml.load(f, Loader=yaml.UnsafeLoader)
+
+
+def shipped_preference_settings(env_id: str, reward: str = "preferences", skill_space: bool = True) -> dict[str, Any]:
+    """The settings of a learned reward that ``sb3-skip train`` uses on ``env_id`` when no flag overrides them.
+
+    :param env_id: a kitchen task id
+    :param reward: a key of :data:`LEARNED_REWARDS`: ``preferences`` or ``sparse``
+    :param skill_space: whether the agent acts in skill space (else ``preferences.yml``'s ``atomic`` block applies)
+    :return: the reward's block of ``preferences.yml`` merged with its overrides (``label_budget``, ``query_batch``, ...)
+    """
+    return _learned_reward_settings(_preference_configs(), LEARNED_REWARDS[reward].block, skill_space, env_id)
 
 
 def zoo_env_kwargs(zoo_args: Sequence[str]) -> dict[str, Any]:
@@ -216,9 +232,7 @@ def add_preferences(
         raise ValueError(
             f"--reward {reward} needs an off-policy algorithm with a replay buffer ({', '.join(OFF_POLICY)}), got --algo {algo}."
         )
-    with open(CONFIG_DIR / "preferences.yml") as f:
-        configs = yaml.load(f, Loader=yaml.UnsafeLoader)
-    settings = _learned_reward_settings(configs, kind.block, entry, env_id)
+    settings = _learned_reward_settings(_preference_configs(), kind.block, in_skill_space(entry), env_id)
     options = dict(options)
     state_dir = Path(options.pop("state_dir")).resolve()
     extra = {"teacher", "seed"} | ({"teacher_kwargs"} if reward == "preferences" else set())

@@ -82,9 +82,17 @@ sparse_reward:
   min_episodes: 2
   verbose: 1
 
-KitchenMicrowave-v0: {}
-KitchenKettle-v0: {}
-KitchenMicrowaveKettle-v0: {}
+# Per task: m, k and mk reach the success of 1,000 labels with 150 and 200 on every seed (5 sessions,
+# all asked by 183k env steps; benchmarks/results/labels/); the three chained tasks keep 1,000.
+KitchenMicrowave-v0:
+  label_budget: 150
+  query_batch: 30
+KitchenKettle-v0:
+  label_budget: 200
+  query_batch: 40
+KitchenMicrowaveKettle-v0:
+  label_budget: 200
+  query_batch: 40
 KitchenKettleBottomBurner-v0: {}
 KitchenMicrowaveKettleBottomBurner-v0: {}
 KitchenKettleBottomBurnerSlideCabinet-v0: {}
