@@ -281,3 +281,44 @@ def test_a_two_centimetre_difference_of_progress_is_decisive_and_noise_still_fli
     answers = np.array([mistake.answer(still, toward) for _ in range(2000)])
     assert abs((answers == 0.0).mean() - 0.3) < 0.03
     assert all(mistake.answer(still, with_qpos(start - 0.005, "c")) == 0.5 for _ in range(50))  # ties are not flipped
+
+
+def test_the_approach_rule_prefers_the_gripper_that_reached_for_the_next_handle():
+    """Rule 4 decides pairs that rules 1-3 tie, by the gripper's approach measured in the simulator itself."""
+    from sb3_skip.envs.kitchen import KitchenTaskEnv
+
+    env = KitchenTaskEnv(["kettle"])
+    unwrapped = env.unwrapped
+
+    def gripper_to_kettle():
+        return np.linalg.norm(unwrapped.data.site("kettle_site").xpos - unwrapped.data.site("end_effector").xpos)
+
+    # One arm joint moved one way and the other (joint 4 bends the elbow): toward the kettle and away,
+    # without touching it.
+    segments, reached = [], []
+    for sign in (+1.0, -1.0):
+        action = np.zeros(9)
+        action[3] = 0.1 * sign
+        env.reset(seed=0)
+        before = gripper_to_kettle()
+        segments.append(kitchen_segment(env, [action] * 5, key=f"{sign}@0"))
+        reached.append(before - gripper_to_kettle())
+    assert abs(reached[0] - reached[1]) > 0.05  # the two motions differ by more than 5 cm of approach
+    nearer = int(np.argmax(reached))
+    paper = make_teacher("scripted", "k")
+    approach = make_teacher("scripted", "k", approach_tolerance=0.02)
+    assert paper.answer(*segments) == 0.5  # the kettle's joints did not move: SkiP's rules tie
+    assert approach.answer(*segments) == float(nearer)
+    assert approach.answer(*segments[::-1]) == float(1 - nearer)
+    # (to 0.1 mm: MuJoCo computes site positions before the last physics step of each env step)
+    assert approach.approach(segments[nearer]) == pytest.approx(reached[nearer], abs=1e-4)
+    # Below the tolerance it is still a tie, and rule 3 (the kettle's joints) still comes first.
+    assert make_teacher("scripted", "k", approach_tolerance=1.0).answer(*segments) == 0.5
+    moved = Segment(**{**vars(segments[1 - nearer]), "qpos": segments[1 - nearer].qpos.copy()})
+    moved.qpos[-1, 24] += 0.05  # the kettle 5 cm along y, toward its goal (0.75; it starts at 0.35)
+    assert approach.answer(segments[nearer], moved) == 1.0
+    # Without the simulator's joint positions the rule cannot be read: a clear error, not a coin flip.
+    with pytest.raises(ValueError, match="joint positions"):
+        approach.answer(*(Segment(**{**vars(s), "qpos": None}) for s in segments))
+    with pytest.raises(ValueError, match="approach_tolerance"):
+        ScriptedPreferenceTeacher("k", approach_tolerance=-0.1)

@@ -162,11 +162,11 @@ def test_teacher_kwargs_reach_the_teacher_over_its_preset(tmp_path, capsys):
     # The CLI's list of noise keys (kept there so --help imports no teacher code) is the teacher's.
     import inspect
 
-    from sb3_skip.cli.main import TEACHER_NOISE_KEYS
+    from sb3_skip.cli.main import TEACHER_NOISE_KEYS, TEACHER_RULE_KEYS
     from sb3_skip.preferences.teachers import TEACHER_PRESETS, ScriptedPreferenceTeacher
 
     parameters = inspect.signature(ScriptedPreferenceTeacher).parameters
-    assert set(TEACHER_NOISE_KEYS) <= set(parameters)
+    assert set(TEACHER_NOISE_KEYS + TEACHER_RULE_KEYS) <= set(parameters)
     assert {key for preset in TEACHER_PRESETS.values() for key in preset} <= set(TEACHER_NOISE_KEYS)
     with pytest.raises(SystemExit):
         main(["train", "--env", "KitchenMicrowave-v0", "--reward", "preferences", "--teacher-kwargs", "eps:0.3"])

@@ -52,6 +52,8 @@ def _positive_int(text: str) -> int:
 #: The noise settings a simulated preference teacher takes (``ScriptedPreferenceTeacher``'s; not imported
 #: here to keep --help fast).
 TEACHER_NOISE_KEYS = ("eps_mistake", "eps_skip", "eps_equal", "beta", "gamma")
+#: Settings of the scripted teacher's rules that --teacher-kwargs also takes (rule 4: the approach rule).
+TEACHER_RULE_KEYS = ("approach_tolerance",)
 
 
 class _TeacherKwargs(argparse.Action):
@@ -61,9 +63,10 @@ class _TeacherKwargs(argparse.Action):
         kwargs = {}
         for item in values:
             key, sep, text = item.partition(":")
-            if not sep or key not in TEACHER_NOISE_KEYS:
+            if not sep or key not in TEACHER_NOISE_KEYS + TEACHER_RULE_KEYS:
                 parser.error(
-                    f"{option_string} takes KEY:VALUE pairs with KEY one of {', '.join(TEACHER_NOISE_KEYS)}, got {item!r}"
+                    f"{option_string} takes KEY:VALUE pairs with KEY one of "
+                    f"{', '.join(TEACHER_NOISE_KEYS + TEACHER_RULE_KEYS)}, got {item!r}"
                 )
             try:
                 kwargs[key] = float(text)
@@ -79,9 +82,9 @@ def _add_teacher_kwargs(parser: argparse.ArgumentParser | argparse._ArgumentGrou
         action=_TeacherKwargs,
         default=None,
         metavar="KEY:VALUE",
-        help="noise settings of a simulated teacher over its preset, e.g. eps_mistake:0.3 (B-Pref's; keys: "
+        help="settings of a simulated teacher over its preset, e.g. eps_mistake:0.3: B-Pref's noise ("
         + ", ".join(TEACHER_NOISE_KEYS)
-        + ")",
+        + ") and approach_tolerance:0.02, the rule that prefers the gripper's approach to the next subtask's handle",
     )
 
 

@@ -22,11 +22,19 @@ The scripted teacher's rules (docs/design.md section 8), compared in this order:
    touched would decide between two segments (their joints settle a little after the start state,
    and the observations add noise on top), so on the kettle tasks, where most early segments are
    idle, most labels would be coin flips that the reward model learns (docs/design.md section 8).
+4. optionally (``approach_tolerance`` set; SkiP's teacher stops at rule 3): the gripper's approach
+   to the next unfinished subtask's handle, ``||h_first|| - ||h_last||`` with ``h`` the vector from
+   the gripper to the handle, read by forward kinematics from ``Segment.qpos``. A person watching
+   two clips in which nothing was touched still prefers the arm that reached for the next object;
+   rule 3 calls those pairs equal, and on the compositional tasks most pairs are of that kind (the
+   arm travels to the next object before it moves it), so the learned reward is flat exactly where
+   the agent must find the next subtask (docs/design.md section 8).
 
 B-Pref's noise models need one number per segment, a "return". The scripted teacher's return is the
 sum over the segment's transitions of ``reward_weight * r_t + p_t``, plus ``stage_weight * stage``
 on the last transition, where ``p_t`` is transition t's progress toward the next unfinished
-subtask's goal (these sum to rule 3's progress). With the default weights (stage_weight 10,
+subtask's goal (these sum to rule 3's progress), plus, with rule 4 on, the gripper's approach to the
+handle in transition t. With the default weights (stage_weight 10,
 reward_weight 10 x (subtasks + 1)) the return orders segments exactly as the rules do whenever
 |progress| < 5 (kitchen joint distances are a few units at most). The noise models are applied in
 B-Pref's order: skip when both returns are below ``eps_skip x`` the typical segment return (by
@@ -47,6 +55,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sb3_skip.envs.kinematics import KitchenKinematics
 from sb3_skip.envs.kitchen import SUBTASK_GOALS, SUBTASK_QPOS_INDICES, TASKS, validate_subtasks
 from sb3_skip.feedback.segment import Segment
 from sb3_skip.feedback.teacher import Teacher
@@ -135,6 +144,9 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         of a hinge: small against a subtask (the microwave opens 0.75 rad, the kettle moves about
         0.5 m, completion is within 0.3 of the goal) and five times the settling of an untouched
         object over five skills (up to 2e-3)
+    :param approach_tolerance: None (SkiP's teacher) or rule 4's tie threshold in metres: when rules 1-3
+        tie, the segment whose gripper ended nearer the next subtask's handle, by more than this than
+        it started, wins (e.g. 0.02: 2 cm, against 0.3-0.8 m from the start posture to a handle)
     :param name: annotator name
     """
 
@@ -151,6 +163,7 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         reward_weight: float | None = None,
         return_scale: float | None = None,
         progress_tolerance: float = 0.01,
+        approach_tolerance: float | None = None,
         name: str = "scripted",
     ):
         if isinstance(task_subtasks, str) and task_subtasks in TASKS:
@@ -167,7 +180,11 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
             raise ValueError(f"return_scale must be >= 0, got {return_scale}.")
         if progress_tolerance < 0:
             raise ValueError(f"progress_tolerance must be >= 0, got {progress_tolerance}.")
+        if approach_tolerance is not None and not approach_tolerance >= 0:
+            raise ValueError(f"approach_tolerance must be None (no approach rule) or >= 0 metres, got {approach_tolerance}.")
         self.progress_tolerance = float(progress_tolerance)
+        self.approach_tolerance = None if approach_tolerance is None else float(approach_tolerance)
+        self._kinematics: KitchenKinematics | None = None
         self.eps_skip, self.eps_equal, self.eps_mistake = float(eps_skip), float(eps_equal), float(eps_mistake)
         self.gamma, self.beta = float(gamma), float(beta)
         self.stage_weight = float(stage_weight)
@@ -217,6 +234,30 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         distances = self.goal_distances(segment)
         return distances[:-1] - distances[1:]
 
+    def handle_distances(self, segment: Segment) -> np.ndarray:
+        """Gripper-to-handle distance of the next unfinished subtask at each skill boundary (M + 1), metres."""
+        subtask = self.next_subtask(segment)
+        if subtask is None:
+            return np.zeros(segment.length + 1)
+        if segment.qpos is None:
+            raise ValueError(
+                "The teacher's approach rule needs the simulator's joint positions of each segment (Segment.qpos), "
+                "which segments recorded in a skill env carry; set approach_tolerance to None for segments without them."
+            )
+        if self._kinematics is None:
+            self._kinematics = KitchenKinematics()
+        return self._kinematics.handle_distances(segment.qpos, subtask)
+
+    def approach(self, segment: Segment) -> float:
+        """Rule 4: how much nearer the next subtask's handle the gripper ended than it started (metres)."""
+        distances = self.handle_distances(segment)
+        return float(distances[0] - distances[-1])
+
+    def transition_approach(self, segment: Segment) -> np.ndarray:
+        """The gripper's approach to that handle in each transition (they sum to :meth:`approach`)."""
+        distances = self.handle_distances(segment)
+        return distances[:-1] - distances[1:]
+
     def _weights(self, length: int) -> np.ndarray:
         return self.gamma ** np.arange(length - 1, -1, -1, dtype=np.float64)
 
@@ -225,12 +266,15 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         self._check(segment)
         weights = np.ones(segment.length) if weights is None else weights
         per_step = self.reward_weight * segment.true_rewards + self.transition_progress(segment)
+        if self.approach_tolerance is not None:
+            per_step = per_step + self.transition_approach(segment)
         return float((weights * per_step).sum() + self.stage_weight * segment.last_stage)
 
     def rational_label(self, seg0: Segment, seg1: Segment, weights: np.ndarray | None = None) -> float:
-        """The rules, lexicographically: task reward, then stage at the last state, then progress.
+        """The rules, lexicographically: task reward, stage at the last state, progress, then (if on) approach.
 
-        Returns 0.5 when the two segments tie on all three (progress within ``progress_tolerance``).
+        Returns 0.5 when the two segments tie on every rule (progress within ``progress_tolerance``,
+        approach within ``approach_tolerance``).
         """
         weights = np.ones(seg0.length) if weights is None else weights
         myopic = bool(np.any(weights != 1.0))
@@ -239,8 +283,12 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
             self._check(segment)
             # Without weighting, rule 3 is exactly ||s_first - goal|| - ||s_last - goal||.
             progress = float((weights * self.transition_progress(segment)).sum()) if myopic else self.progress(segment)
-            keys.append((float((weights * segment.true_rewards).sum()), segment.last_stage, progress))
-        tolerances = (0.0, 0.0, self.progress_tolerance)
+            key = (float((weights * segment.true_rewards).sum()), segment.last_stage, progress)
+            if self.approach_tolerance is not None:
+                approach = float((weights * self.transition_approach(segment)).sum()) if myopic else self.approach(segment)
+                key = (*key, approach)
+            keys.append(key)
+        tolerances = (0.0, 0.0, self.progress_tolerance, self.approach_tolerance)[: len(keys[0])]
         for value0, value1, tolerance in zip(*keys, tolerances):
             if abs(value1 - value0) > tolerance:
                 return 1.0 if value1 > value0 else 0.0
@@ -274,6 +322,10 @@ class ScriptedPreferenceTeacher(PreferenceTeacher):
         if self.eps_mistake > 0 and label != 0.5 and self.rng.random() < self.eps_mistake:
             label = 1.0 - label
         return 0.5 if equal else label
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The kinematics' MuJoCo data is rebuilt on demand, not pickled.
+        return {**self.__dict__, "_kinematics": None}
 
     def state_dict(self) -> dict[str, Any]:
         return {"rng": self.rng.bit_generator.state, "abs_return_sum": self._abs_return_sum, "returns_seen": self._returns_seen}
