@@ -36,7 +36,12 @@ def kitchen_model() -> mujoco.MjModel:
     import gymnasium_robotics
 
     path = os.path.join(
-        os.path.dirname(gymnasium_robotics.__file__), "envs", "assets", "kitchen_franka", "kitchen_assets", "kitchen_env_model.xml"
+        os.path.dirname(gymnasium_robotics.__file__),
+        "envs",
+        "assets",
+        "kitchen_franka",
+        "kitchen_assets",
+        "kitchen_env_model.xml",
     )
     return mujoco.MjModel.from_xml_path(path)
 
