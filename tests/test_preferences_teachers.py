@@ -312,6 +312,10 @@ def test_the_approach_rule_prefers_the_gripper_that_reached_for_the_next_handle(
     assert approach.answer(*segments[::-1]) == float(1 - nearer)
     # (to 0.1 mm: MuJoCo computes site positions before the last physics step of each env step)
     assert approach.approach(segments[nearer]) == pytest.approx(reached[nearer], abs=1e-4)
+    # The teacher pickles after use (its MuJoCo data is rebuilt on demand) and answers the same.
+    import pickle
+
+    assert pickle.loads(pickle.dumps(approach)).answer(*segments) == float(nearer)
     # Below the tolerance it is still a tie, and rule 3 (the kettle's joints) still comes first.
     assert make_teacher("scripted", "k", approach_tolerance=1.0).answer(*segments) == 0.5
     moved = Segment(**{**vars(segments[1 - nearer]), "qpos": segments[1 - nearer].qpos.copy()})
