@@ -74,7 +74,7 @@ METHODS: dict[str, Method] = {
 #: Label budgets of the label-efficiency curve (profile ``labels``).
 LABEL_CURVE_BUDGETS = (50, 100, 150, 200, 400)
 #: Query sessions the curve spreads each budget over: those of 200k env steps with the default
-#: schedule (the first at 50k, then every 33,330), which with 128 queries each is today's 640.
+#: schedule (the first at 50k, then every 33,330), which with 128 queries each ask 640 labels.
 LABEL_CURVE_SESSIONS = 5
 #: The additions on the curve, by method prefix: their ``sb3-skip train`` arguments and their names.
 #: SURF: pseudo-labels above 0.99 confidence, crops of up to 2 of 5 skills; RUNE: beta_0 0.05 (its
@@ -179,7 +179,7 @@ PROFILES: dict[str, Profile] = {
         env_steps=200_000,
         final_episodes=50,
         note="The label-efficiency curve: SkiP from preferences at 50, 100, 150, 200 and 400 labels, each budget "
-        "spread over the five query sessions of 200k env steps (today's 640 labels are 5 x 128), alone and "
+        "spread over the five query sessions of 200k env steps (five sessions of 128 ask 640 labels), alone and "
         "with SURF (pseudo-labels, temporal cropping), RUNE (exploration bonus) or QPA (policy-aligned "
         "queries, hybrid replay), on the three solved tasks, 3 seeds; final models evaluated for 50 episodes, "
         "deterministic and stochastic. A run takes about 50 minutes on one core (--methods narrows the grid).",
