@@ -285,7 +285,8 @@ def test_the_zoo_entry_adds_the_sparse_wrapper_and_callback_and_options_are_chec
     wrapper = entry["env_wrapper"][1]["sb3_skip.preferences.sparse_reward.SparseRewardWrapper"]
     callback = entry["callback"][1]["sb3_skip.preferences.sparse_reward.SparseRewardCallback"]
     assert callback["label_budget"] == 300 and callback["seed"] == 3 and callback["teacher"] == "scripted"
-    assert callback["query_batch"] == 128 and callback["session_every"] == 3333 and callback["end_share"] == 0.5
+    # mk's block of preferences.yml sets the sessions of 40 for every learned reward; the budget is the option's.
+    assert callback["query_batch"] == 40 and callback["session_every"] == 3333 and callback["end_share"] == 0.5
     assert wrapper["n_subtasks"] == 2 and callback["subtasks"] == ["microwave", "kettle"]
     assert wrapper["reward_model_path"] == callback["reward_model_path"]
     SparseRewardCallback(**callback)  # the zoo builds it from exactly these arguments
